@@ -14,12 +14,12 @@
 //! `PAPER_GENERATIONS` (default the planning defaults 10 and 30; the paper's
 //! comparison setting is 30 and 120).
 
-use std::path::Path;
 use std::time::Instant;
 
-use mavplan::Wgs84;
+use mavplan::pipeline::planner_request;
 use mavplan::plan::{Init, PlanRequest, plan_route};
-use mavplan::terrain::Dem;
+
+mod common;
 
 fn env_usize(name: &str, default: usize) -> usize {
     std::env::var(name)
@@ -74,29 +74,9 @@ fn run(base: &PlanRequest, grid: &mavplan::terrain::ElevationGrid, runs: usize) 
 
 fn main() {
     let runs = env_usize("PAPER_RUNS", 10);
-    let dem =
-        Dem::open(&Path::new(env!("CARGO_MANIFEST_DIR")).join("dem/mt_rainier_srtm3_epsg4326.tif"))
-            .expect("Rainier DEM");
-    let (grid, frame) = dem.elevation_grid().expect("grid");
-    let pts = frame
-        .to_local_many(&[
-            Wgs84::new(46.99, -121.92).unwrap(),
-            Wgs84::new(46.98, -121.90).unwrap(),
-            Wgs84::new(46.62, -121.58).unwrap(),
-        ])
-        .unwrap();
-    let floor = grid.raster.min_max_m().unwrap().0 + 150.0;
-    let mut base = PlanRequest::new(
-        [pts[0].0, pts[0].1],
-        [pts[1].0, pts[1].1],
-        [pts[2].0, pts[2].1],
-        2400.0,
-        150.0,
-        2900.0,
-        floor,
-        400.0,
-    );
-    base.lateral_margin_m = 30.0 + grid.cell_m();
+    let terrain = common::rainier_terrain();
+    let grid = &terrain.grid;
+    let mut base = planner_request(&terrain, &common::rainier_request()).expect("Rainier request");
     base.particles = env_usize("PAPER_PARTICLES", base.particles);
     base.generations = env_usize("PAPER_GENERATIONS", base.generations);
     println!(
@@ -115,7 +95,7 @@ fn main() {
     ] {
         let mut req = base.clone();
         req.init = init;
-        let s = run(&req, &grid, runs);
+        let s = run(&req, grid, runs);
         println!(
             "{name:<28} {:>4}/{:<4} {:>10.4} {:>9.4} {:>12.1} {:>7.1}s",
             s.feasible, s.runs, s.mean, s.std, s.converge_gen, s.seconds
@@ -138,7 +118,7 @@ fn main() {
     for q in [0.0, 0.1, 0.2, 0.3] {
         let mut req = base.clone();
         req.q = q;
-        let s = run(&req, &grid, runs);
+        let s = run(&req, grid, runs);
         println!(
             "q = {q:.1}: {:>3}/{} feasible, mean J_cost {:.4} (std {:.4}), converged at generation {:.1}",
             s.feasible, s.runs, s.mean, s.std, s.converge_gen

@@ -4,21 +4,20 @@
 //! `cargo bench --bench plan` (a plain harness: one timed run per stage, printed).
 //! `MAVPLAN_BENCH_ACTIVE_ONLY=1` skips the slow full scan (for profiling the active set).
 
-use std::path::Path;
 use std::time::Instant;
 
-use mavplan::Wgs84;
+use mavplan::pipeline::{no_progress, plan_mission, plan_route_on};
 use mavplan::plan::thinning::{
     full_scan_examinations, zhang_suen_full_scan_fast, zhang_suen_with_stats,
 };
-use mavplan::plan::{PlanRequest, plan_route};
-use mavplan::terrain::{Dem, ElevationGrid};
+use mavplan::terrain::ElevationGrid;
+
+mod common;
 
 fn main() {
-    let dem_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("dem/mt_rainier_srtm3_epsg4326.tif");
     let t = Instant::now();
-    let dem = Dem::open(&dem_path).expect("Rainier DEM");
-    let (grid, frame) = dem.elevation_grid().expect("grid");
+    let terrain = common::rainier_terrain();
+    let grid = &terrain.grid;
     println!(
         "load + warp DEM: {:.3} s ({} x {} cells of {:.1} m)",
         t.elapsed().as_secs_f64(),
@@ -27,36 +26,28 @@ fn main() {
         grid.cell_m()
     );
 
-    let pts = frame
-        .to_local_many(&[
-            Wgs84::new(46.99, -121.92).unwrap(),
-            Wgs84::new(46.98, -121.90).unwrap(),
-            Wgs84::new(46.62, -121.58).unwrap(),
-        ])
-        .unwrap();
-    let req = PlanRequest::new(
-        [pts[0].0, pts[0].1],
-        [pts[1].0, pts[1].1],
-        [pts[2].0, pts[2].1],
-        2400.0,
-        150.0,
-        2900.0,
-        500.0,
-        400.0,
-    );
+    let req = common::rainier_request();
     let t = Instant::now();
-    let r = plan_route(&grid, &req).expect("Rainier route");
+    let (r, _) = plan_route_on(&terrain, &req, &no_progress).expect("Rainier route");
     let total = t.elapsed().as_secs_f64();
     let s = r.times;
     println!(
-        "plan_route Rainier: total {total:.3} s = free {:.4} + thinning {:.4} + graph {:.4} + candidates {:.4} + PSO {:.4} s (feasible {}, J_cost {:.4})",
+        "route Rainier: total {total:.3} s = free {:.4} + thinning {:.4} + graph {:.4} + candidates {:.4} + PSO {:.4} s (feasible {}, J_cost {:.4})",
         s.free_s, s.thinning_s, s.graph_s, s.candidates_s, s.pso_s, r.feasible, r.cost.j_cost
+    );
+    let t = Instant::now();
+    let m = plan_mission(&terrain, &req, &no_progress).expect("Rainier mission");
+    println!(
+        "plan_mission Rainier (route, waypoints, check): {:.3} s; waypoints {:.3} s, check {:.3} s",
+        t.elapsed().as_secs_f64(),
+        m.times.waypoints_s,
+        m.times.check_s
     );
 
     // A 3601 x 3601 mask: the Rainier terrain resampled (bilinear) onto 3601 x 3601
     // points across its extent and sliced at 1500 m.
     let n = 3601;
-    let mask = big_mask(&grid, n, 1500.0);
+    let mask = big_mask(grid, n, 1500.0);
     let free = mask.iter().filter(|&&v| v == 1).count();
     println!(
         "mask {n} x {n}: {:.1} % free",

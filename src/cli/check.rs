@@ -7,8 +7,9 @@ use clap::Args;
 use crate::coords::Wgs84;
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::formats;
+use crate::mission::build::BuildError;
 use crate::mission::check::CheckLimits;
-use crate::mission::mission_check::{MissionCheck, check_mission};
+use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission};
 use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
 use crate::terrain::Dem;
 
@@ -130,7 +131,12 @@ pub fn run(a: CheckArgs) -> CliResult {
         &aircraft,
         aircraft.turn_radius_m,
     )
-    .or_exit(Exit::BadInput)?;
+    .map_err(|e| match e {
+        MissionCheckError::Mission(BuildError::NoHome) => {
+            Failure::msg(Exit::BadInput, format!("{e} (--home LAT,LON)"))
+        }
+        e => Failure::new(Exit::BadInput, e),
+    })?;
     if a.json {
         println!(
             "{}",
@@ -139,7 +145,7 @@ pub fn run(a: CheckArgs) -> CliResult {
     } else {
         print_report(&a.mission.display().to_string(), &report);
     }
-    if report.ok {
+    if report.ok() {
         Ok(())
     } else {
         Err(Failure::msg(
@@ -160,7 +166,7 @@ pub fn run(a: CheckArgs) -> CliResult {
 pub fn print_report(name: &str, r: &MissionCheck) {
     println!(
         "{name}: {} (clearance {:.0} m, turn radius {:.0} m)",
-        if r.ok { "PASS" } else { "FAIL" },
+        if r.ok() { "PASS" } else { "FAIL" },
         r.clearance_m,
         r.turn_radius_m
     );

@@ -1,6 +1,7 @@
-//! The command line: clap definitions, one file per subcommand. This is the only
-//! place that wires the pipeline's modules together and the only place that prints
-//! errors.
+//! The command line: clap definitions, one file per subcommand. Each turns its flags
+//! into library requests once, calls the library ([`crate::pipeline`] for the main
+//! job) and prints what comes back; this is the only place that prints errors and
+//! chooses exit codes.
 
 use clap::{Parser, Subcommand};
 
@@ -16,6 +17,7 @@ pub mod plan;
 pub mod route;
 pub mod sim_vehicle;
 pub mod skeleton;
+pub mod spec;
 pub mod upload;
 
 const EXIT_CODES: &str = "\

@@ -34,13 +34,19 @@ pub struct GeoWaypoint {
 pub enum BuildError {
     #[error(
         "PX4 does not fly the terrain altitude frame (it rejects it with \
-         MAV_MISSION_UNSUPPORTED_FRAME): use --frame relative or amsl, or --firmware ardupilot"
+         MAV_MISSION_UNSUPPORTED_FRAME): use the relative or AMSL frame, or ArduPilot"
     )]
     TerrainFrameOnPx4,
     #[error("the mission has no waypoints")]
     Empty,
     #[error("{0}")]
     Unreadable(String),
+    #[error(
+        "the mission uses relative altitudes but has no home position (a PX4 download holds \
+         none): give the home position, or set the planned home in QGroundControl or Mission \
+         Planner"
+    )]
+    NoHome,
 }
 
 /// How a mission's items are laid out, for building and for reading back.
@@ -248,12 +254,7 @@ pub fn flown_route(m: &Mission, a: &Aircraft) -> Result<FlownRoute, BuildError> 
             AltFrame::Relative => match home {
                 Some(h) => h.alt_amsl_m + it.alt_m as f64,
                 None => {
-                    return Err(BuildError::Unreadable(
-                        "the mission uses relative altitudes but has no home position (a PX4 \
-                         download holds none): give --home LAT,LON, or set the planned home in \
-                         QGroundControl or Mission Planner"
-                            .into(),
-                    ));
+                    return Err(BuildError::NoHome);
                 }
             },
         };

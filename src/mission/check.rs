@@ -31,10 +31,32 @@ impl CheckLimits {
     }
 }
 
+/// What a failed requirement is about: callers decide by this, never by the message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProblemKind {
+    /// A turn's fillet at the turn radius needs more of its legs than they have.
+    TurnTooTight,
+    /// A leg climbs or descends beyond the aircraft's limit.
+    LegTooSteep,
+    /// In the terrain frame, following the ground needs a climb beyond the limit.
+    TerrainTooSteep,
+    /// The corridor crosses unknown terrain (a DEM void) or leaves the DEM: raising the
+    /// path cannot help there.
+    UnknownGround,
+    /// The path passes closer to the ground than the clearance.
+    BelowClearance,
+    /// The path rises above the ceiling.
+    AboveCeiling,
+    /// An altitude along the path is not a finite number (NaN or infinite input).
+    NonFiniteAltitude,
+}
+
 /// One failed requirement, with where it happens (local metres).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Problem {
     pub part: Part,
+    pub kind: ProblemKind,
     pub message: String,
     pub at_m: Option<[f64; 2]>,
 }
@@ -58,7 +80,14 @@ pub struct CheckReport {
     pub min_clearance_m: Option<f64>,
     pub min_clearance_at_m: Option<[f64; 2]>,
     pub max_alt_amsl_m: Option<f64>,
-    pub ok: bool,
+}
+
+impl CheckReport {
+    /// The path passes when no requirement failed; derived, so it cannot disagree with
+    /// the problems listed.
+    pub fn ok(&self) -> bool {
+        self.problems.is_empty()
+    }
 }
 
 /// Check a flight path. `path` altitudes are in `mode`.
@@ -77,6 +106,7 @@ pub fn check_path(
             let p = path.points[t.waypoint];
             problems.push(Problem {
                 part: Part::Turn(t.waypoint),
+                kind: ProblemKind::TurnTooTight,
                 message: format!(
                     "the {:.0}° turn needs {:.0} m before and after its waypoint at a {:.0} m turn radius, \
                      more than its legs leave",
@@ -100,6 +130,7 @@ pub fn check_path(
                 let a = path.points[i];
                 problems.push(Problem {
                     part: Part::Leg(i),
+                    kind: ProblemKind::LegTooSteep,
                     message: format!(
                         "the leg {} at {:.1}°, beyond the {:.1}° limit",
                         if angle > 0.0 { "climbs" } else { "descends" },
@@ -141,6 +172,7 @@ pub fn check_path(
                 if pr.ok {
                     problems.push(Problem {
                         part: s.part,
+                        kind: ProblemKind::UnknownGround,
                         message: format!(
                             "ground unknown along {}: the terrain there is {why}",
                             describe(s.part)
@@ -159,6 +191,20 @@ pub fn check_path(
                 Err(_) => continue, // reported above through the corridor
             },
         };
+        // A NaN altitude compares false with every limit, so it must be refused here or
+        // it would pass them all.
+        if !alt_amsl.is_finite() {
+            if pr.ok {
+                problems.push(Problem {
+                    part: s.part,
+                    kind: ProblemKind::NonFiniteAltitude,
+                    message: format!("{} has no finite altitude ({alt_amsl})", describe(s.part)),
+                    at_m: Some([s.x_m, s.y_m]),
+                });
+            }
+            pr.ok = false;
+            continue;
+        }
         if mode == AltMode::Agl
             && let Some(up) = limits.max_climb_deg
         {
@@ -171,9 +217,10 @@ pub fn check_path(
                             slope_flagged.push(s.part);
                             problems.push(Problem {
                                 part: s.part,
+                                kind: ProblemKind::TerrainTooSteep,
                                 message: format!(
                                     "following the terrain along {} needs a {angle:.0}° climb, beyond the \
-                                     {up:.1}° limit (use the relative or AMSL frame, or a higher --max-climb)",
+                                     {up:.1}° limit (use the relative or AMSL frame, or a higher max_climb)",
                                     describe(s.part),
                                 ),
                                 at_m: Some([s.x_m, s.y_m]),
@@ -200,6 +247,7 @@ pub fn check_path(
             pr.ok = false;
             problems.push(Problem {
                 part: pr.part,
+                kind: ProblemKind::BelowClearance,
                 message: format!(
                     "{} passes {:.1} m above the ground, below the {:.1} m clearance",
                     describe(pr.part),
@@ -215,6 +263,7 @@ pub fn check_path(
             pr.ok = false;
             problems.push(Problem {
                 part: pr.part,
+                kind: ProblemKind::AboveCeiling,
                 message: format!(
                     "{} reaches {m:.1} m AMSL, above the {ceiling:.1} m ceiling",
                     describe(pr.part)
@@ -244,7 +293,6 @@ pub fn check_path(
         .filter_map(|p| p.max_alt_amsl_m)
         .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
     CheckReport {
-        ok: problems.is_empty(),
         parts,
         problems,
         min_clearance_m,
@@ -285,6 +333,7 @@ pub fn check_loiter(
                 if pr.ok {
                     report.problems.push(Problem {
                         part,
+                        kind: ProblemKind::UnknownGround,
                         message: format!(
                             "ground unknown along {}: the terrain there is {why}",
                             describe(part)
@@ -300,6 +349,18 @@ pub fn check_loiter(
             AltMode::Amsl => c.alt_m,
             AltMode::Agl => grid.elevation_m(x, y).map_or(f64::NAN, |h| h + c.alt_m),
         };
+        if !alt_amsl.is_finite() {
+            if pr.ok {
+                report.problems.push(Problem {
+                    part,
+                    kind: ProblemKind::NonFiniteAltitude,
+                    message: format!("{} has no finite altitude ({alt_amsl})", describe(part)),
+                    at_m: Some([x, y]),
+                });
+            }
+            pr.ok = false;
+            continue;
+        }
         let clearance = alt_amsl - ground;
         if pr.min_clearance_m.is_none_or(|m| clearance < m) {
             pr.min_clearance_m = Some(clearance);
@@ -313,6 +374,7 @@ pub fn check_loiter(
         pr.ok = false;
         report.problems.push(Problem {
             part,
+            kind: ProblemKind::BelowClearance,
             message: format!(
                 "{} ({radius_m:.0} m radius) passes {cl:.1} m above the ground, below the {:.1} m clearance",
                 describe(part),
@@ -327,7 +389,6 @@ pub fn check_loiter(
         report.min_clearance_m = Some(cl);
         report.min_clearance_at_m = pr.at_m;
     }
-    report.ok = report.ok && pr.ok;
     report.parts.push(pr);
 }
 
@@ -380,7 +441,7 @@ mod tests {
         let g = ridge_grid(300.0);
         let fp = FlightPath::new(vec![pt(100.0, 500.0, 200.0), pt(900.0, 500.0, 200.0)], 0.0);
         let r = check_path(&fp, AltMode::Amsl, &g, &limits(50.0));
-        assert!(!r.ok);
+        assert!(!r.ok());
         assert!(
             (r.min_clearance_m.unwrap() - (200.0 - 300.0)).abs() < 1e-6,
             "{r:?}"
@@ -390,7 +451,7 @@ mod tests {
         // The same leg at 400 m clears the crest by 100 m.
         let fp = FlightPath::new(vec![pt(100.0, 500.0, 400.0), pt(900.0, 500.0, 400.0)], 0.0);
         let r = check_path(&fp, AltMode::Amsl, &g, &limits(50.0));
-        assert!(r.ok, "{:?}", r.problems);
+        assert!(r.ok(), "{:?}", r.problems);
         assert!((r.min_clearance_m.unwrap() - 100.0).abs() < 1e-6);
     }
 
@@ -401,9 +462,9 @@ mod tests {
         let g = ridge_grid(300.0);
         let fp = FlightPath::new(vec![pt(475.0, 100.0, 250.0), pt(475.0, 900.0, 250.0)], 0.0);
         let mut l = limits(50.0);
-        assert!(check_path(&fp, AltMode::Amsl, &g, &l).ok);
+        assert!(check_path(&fp, AltMode::Amsl, &g, &l).ok());
         l.lateral_margin_m = 40.0;
-        assert!(!check_path(&fp, AltMode::Amsl, &g, &l).ok);
+        assert!(!check_path(&fp, AltMode::Amsl, &g, &l).ok());
     }
 
     #[test]
@@ -418,7 +479,7 @@ mod tests {
         l.max_climb_deg = None;
         l.max_descent_deg = None;
         let r = check_path(&fp, AltMode::Agl, &g, &l);
-        assert!(r.ok, "{:?}", r.problems);
+        assert!(r.ok(), "{:?}", r.problems);
         assert!((r.min_clearance_m.unwrap() - 60.0).abs() < 1e-6);
     }
 
@@ -446,7 +507,7 @@ mod tests {
         // With a 50° limit the same mission passes.
         let mut l = limits(50.0);
         l.max_climb_deg = Some(50.0);
-        assert!(check_path(&fp, AltMode::Agl, &g, &l).ok);
+        assert!(check_path(&fp, AltMode::Agl, &g, &l).ok());
     }
 
     #[test]
@@ -499,7 +560,7 @@ mod tests {
             200.0,
         );
         let r = check_path(&fp, AltMode::Amsl, &g, &limits(50.0));
-        assert!(!r.ok);
+        assert!(!r.ok());
         assert!(
             r.problems.iter().all(|p| p.part == Part::Turn(1)),
             "{:?}",
@@ -507,6 +568,6 @@ mod tests {
         );
         // With no turn radius (a multirotor stops at the corner) the legs are clear.
         let fp = FlightPath::new(fp.points.clone(), 0.0);
-        assert!(check_path(&fp, AltMode::Amsl, &g, &limits(50.0)).ok);
+        assert!(check_path(&fp, AltMode::Amsl, &g, &limits(50.0)).ok());
     }
 }

@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use super::aircraft::Aircraft;
 use super::build::{BuildError, flown_route, to_path_points};
-use super::check::{CheckLimits, CheckReport, check_loiter, check_path};
+use super::check::{CheckLimits, CheckReport, ProblemKind, check_loiter, check_path};
 use super::flight_path::{FlightPath, Part};
 use super::model::Mission;
 use crate::coords::Wgs84;
@@ -34,13 +34,15 @@ pub struct PartSummary {
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ProblemSummary {
+    pub kind: ProblemKind,
     pub message: String,
     pub at: Option<Wgs84>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// The verdict on a whole mission. Whether it passes is derived from the problems
+/// ([`MissionCheck::ok`]), never stored beside them.
+#[derive(Debug, Clone, PartialEq)]
 pub struct MissionCheck {
-    pub ok: bool,
     pub clearance_m: f64,
     pub turn_radius_m: f64,
     pub min_clearance_m: Option<f64>,
@@ -50,8 +52,33 @@ pub struct MissionCheck {
     pub parts: Vec<PartSummary>,
     pub problems: Vec<ProblemSummary>,
     pub notes: Vec<String>,
-    #[serde(skip)]
+    /// The check in local metres, for callers that work in the grid.
     pub report: CheckReport,
+}
+
+impl MissionCheck {
+    /// The mission passes: no requirement failed anywhere along the flown path.
+    pub fn ok(&self) -> bool {
+        self.problems.is_empty()
+    }
+}
+
+impl Serialize for MissionCheck {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("MissionCheck", 11)?;
+        st.serialize_field("ok", &self.ok())?;
+        st.serialize_field("clearance_m", &self.clearance_m)?;
+        st.serialize_field("turn_radius_m", &self.turn_radius_m)?;
+        st.serialize_field("min_clearance_m", &self.min_clearance_m)?;
+        st.serialize_field("min_clearance_at", &self.min_clearance_at)?;
+        st.serialize_field("max_alt_amsl_m", &self.max_alt_amsl_m)?;
+        st.serialize_field("flown_length_m", &self.flown_length_m)?;
+        st.serialize_field("parts", &self.parts)?;
+        st.serialize_field("problems", &self.problems)?;
+        st.serialize_field("notes", &self.notes)?;
+        st.end()
+    }
 }
 
 /// Check a mission's flown path with `turn_radius_m` against the terrain.
@@ -101,12 +128,12 @@ pub fn check_mission(
             Part::Loiter(i) => format!("loiter at item {}", item(i)),
         };
         problems.push(ProblemSummary {
+            kind: p.kind,
             message: format!("{label}: {}", p.message),
             at: to_geo(p.at_m)?,
         });
     }
     Ok(MissionCheck {
-        ok: report.ok,
         clearance_m: limits.clearance_m,
         turn_radius_m,
         min_clearance_m: report.min_clearance_m,

@@ -12,7 +12,7 @@
 //!    whose arc does not fit its legs loses its waypoint when the merged leg passes,
 //!    and a leg or arc too close to the ground is raised, then checked again.
 
-use super::check::{CheckLimits, CheckReport, check_loiter, check_path};
+use super::check::{CheckLimits, CheckReport, ProblemKind, check_loiter, check_path};
 use super::flight_path::{AltMode, FlightPath, Part, PathPoint};
 use crate::terrain::ElevationGrid;
 
@@ -106,11 +106,10 @@ fn leg_ok(
             min_clearance_m: None,
             min_clearance_at_m: None,
             max_alt_amsl_m: None,
-            ok: false,
         });
     }
     let r = check_path(&FlightPath::new(vec![a, b], 0.0), s.mode, grid, &s.limits);
-    if r.ok { Ok(()) } else { Err(r) }
+    if r.ok() { Ok(()) } else { Err(r) }
 }
 
 /// The fewest waypoints (by a greedy walk) whose flown path passes the check.
@@ -148,7 +147,12 @@ pub fn curve_to_waypoints(
             // DEM) here. Raise the next point by the deficit and try again.
             let deficit = r.min_clearance_m.map(|c| s.limits.clearance_m - c);
             let fix = match deficit {
-                Some(d) if d > 0.0 && r.problems.iter().all(|p| !p.message.contains("unknown")) => {
+                Some(d)
+                    if d > 0.0
+                        && r.problems
+                            .iter()
+                            .all(|p| p.kind != ProblemKind::UnknownGround) =>
+                {
                     d + 1.0
                 }
                 _ => {
@@ -245,7 +249,7 @@ fn repair(
         if let Some(radius) = s.goal_loiter_radius_m {
             check_loiter(&mut r, &fp, wps.len() - 1, radius, s.mode, grid, &s.limits);
         }
-        if r.ok {
+        if r.ok() {
             return Ok(wps);
         }
         // Turns that do not fit: drop the waypoint if the merged leg passes.
@@ -253,7 +257,7 @@ fn repair(
             let k = t.waypoint;
             let merged = FlightPath::new(vec![wps[k - 1], wps[k + 1]], 0.0);
             let mr = check_path(&merged, s.mode, grid, &s.limits);
-            if mr.ok && k + 1 < wps.len() {
+            if mr.ok() && k + 1 < wps.len() {
                 wps.remove(k);
                 idx.remove(k);
                 continue;
@@ -316,7 +320,7 @@ fn repair(
                             y_m: p.y_m,
                             reason: format!(
                                 "the {:.0} m loiter circle at the goal crosses unknown terrain; \
-                                 end with --end land or rtl, or give a smaller --loiter-radius",
+                                 end with `land` or `rtl`, or give a smaller loiter radius",
                                 s.goal_loiter_radius_m.unwrap_or(0.0)
                             ),
                         });
@@ -464,7 +468,7 @@ mod tests {
         let w = curve_to_waypoints(&curve, &flat(100.0), &settings()).unwrap();
         let fp = FlightPath::new(w.clone(), 60.0);
         let r = check_path(&fp, AltMode::Amsl, &flat(100.0), &settings().limits);
-        assert!(r.ok, "{:?}", r.problems);
+        assert!(r.ok(), "{:?}", r.problems);
         assert!(r.min_clearance_m.unwrap() >= 50.0);
     }
 

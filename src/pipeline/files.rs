@@ -1,0 +1,133 @@
+//! The five files of a planned mission, written as a set: every text is rendered
+//! first, then each goes into a temporary file beside its target, and only when all
+//! of them are on disk are they renamed into place. A failure before the renames
+//! leaves the old set (or nothing) and no temporary files.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use super::PlannedMission;
+use crate::formats::{self, Format};
+
+/// Where the files went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionFiles {
+    pub plan: PathBuf,
+    pub waypoints: PathBuf,
+    pub geojson: PathBuf,
+    pub kml: PathBuf,
+    pub route_json: PathBuf,
+}
+
+impl MissionFiles {
+    pub fn all(&self) -> [&Path; 5] {
+        [
+            &self.plan,
+            &self.waypoints,
+            &self.geojson,
+            &self.kml,
+            &self.route_json,
+        ]
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error("mission name '{0}' cannot be a file name")]
+    BadName(String),
+    #[error("cannot render {what}: {message}")]
+    Render { what: &'static str, message: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> WriteError + '_ {
+    move |source| WriteError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Write NAME.plan, NAME.waypoints, NAME.geojson, NAME.kml and NAME.route.json into
+/// `out_dir` (created if missing), all or none.
+pub fn write_mission_files(
+    planned: &PlannedMission,
+    out_dir: &Path,
+    name: &str,
+) -> Result<MissionFiles, WriteError> {
+    if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+        return Err(WriteError::BadName(name.to_string()));
+    }
+    let m = &planned.mission;
+    let route_amsl: Vec<(f64, f64, f64)> = planned
+        .route
+        .samples
+        .iter()
+        .map(|p| (p.lat, p.lon, p.alt_amsl_m))
+        .collect();
+    let render = |what: &'static str, r: Result<String, formats::ContentError>| {
+        r.map_err(|e| WriteError::Render {
+            what,
+            message: e.to_string(),
+        })
+    };
+    let texts = [
+        ("plan", render(".plan", Format::QgcPlan.render(m))?),
+        (
+            "waypoints",
+            render(".waypoints", Format::Waypoints.render(m))?,
+        ),
+        (
+            "geojson",
+            render(
+                ".geojson",
+                formats::geojson::write_geojson(m, Some(&route_amsl)),
+            )?,
+        ),
+        (
+            "kml",
+            render(".kml", formats::kml::write_kml(m, Some(&route_amsl)))?,
+        ),
+        ("route.json", planned.route.to_json()),
+    ];
+    std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
+    let target = |ext: &str| out_dir.join(format!("{name}.{ext}"));
+    // All temporaries first; dropping them on an error removes them.
+    let mut staged = Vec::with_capacity(texts.len());
+    for (ext, text) in &texts {
+        let path = target(ext);
+        let mut tmp = tempfile::Builder::new()
+            .prefix(".mavplan-")
+            .suffix(".tmp")
+            .tempfile_in(out_dir)
+            .map_err(io(&path))?;
+        tmp.write_all(text.as_bytes()).map_err(io(&path))?;
+        // Temporary files are created private (0600); the results are ordinary files.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            tmp.as_file()
+                .set_permissions(std::fs::Permissions::from_mode(0o644))
+                .map_err(io(&path))?;
+        }
+        tmp.as_file().sync_all().map_err(io(&path))?;
+        staged.push((tmp, path));
+    }
+    for (tmp, path) in staged {
+        tmp.persist(&path).map_err(|e| WriteError::Io {
+            path: path.display().to_string(),
+            source: e.error,
+        })?;
+    }
+    Ok(MissionFiles {
+        plan: target("plan"),
+        waypoints: target("waypoints"),
+        geojson: target("geojson"),
+        kml: target("kml"),
+        route_json: target("route.json"),
+    })
+}

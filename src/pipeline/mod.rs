@@ -1,0 +1,414 @@
+//! The main job as one library call: a DEM and a [`MissionRequest`] in, a checked
+//! [`PlannedMission`] out, with no command line, no printing and no exit codes.
+//!
+//! ```text
+//! Terrain ──plan_route_on──> RouteLocal + Route (WGS84)
+//!         ──mission_from_curve──> waypoints -> Mission -> .plan text -> read back -> check
+//! plan_mission = both; an unsafe mission comes back inside MissionError::Unsafe
+//! write_mission_files: the five files, all or none
+//! ```
+//!
+//! The CLI (`mavplan plan`, `mavplan route`), the tests and the benchmarks all plan
+//! through here, so they plan the same way for the same request.
+
+mod files;
+mod request;
+
+use std::time::Instant;
+
+pub use files::{MissionFiles, WriteError, write_mission_files};
+pub use request::{MissionRequest, PlannerSettings, RequestError};
+
+use crate::coords::Wgs84;
+use crate::formats;
+use crate::mission::build::{
+    BuildError, BuildSpec, EndAction, GeoWaypoint, build_mission, default_loiter_radius_m,
+    loiter_radius_flown_m,
+};
+use crate::mission::check::CheckLimits;
+use crate::mission::flight_path::{AltMode, PathPoint};
+use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission};
+use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
+use crate::mission::{AltFrame, Home, Mission};
+use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
+use crate::terrain::{Dem, ElevationGrid, LocalFrame, NoHeight, TerrainError};
+
+/// A DEM opened once: its heights in a local metric grid and the frame that maps that
+/// grid to WGS84.
+#[derive(Debug)]
+pub struct Terrain {
+    pub grid: ElevationGrid,
+    pub frame: LocalFrame,
+}
+
+impl Terrain {
+    /// Open any GDAL raster DEM and bring it into its local metric frame.
+    pub fn open(path: &std::path::Path) -> Result<Terrain, TerrainError> {
+        let (grid, frame) = Dem::open(path)?.elevation_grid()?;
+        Ok(Terrain { grid, frame })
+    }
+
+    /// A terrain from a grid already in `frame` (synthetic terrain in tests).
+    pub fn from_parts(grid: ElevationGrid, frame: LocalFrame) -> Terrain {
+        Terrain { grid, frame }
+    }
+
+    fn wgs84(&self, x_m: f64, y_m: f64) -> Option<Wgs84> {
+        self.frame.to_wgs84(x_m, y_m).ok()
+    }
+}
+
+/// Progress of the long step (the swarm): generations done and in all.
+pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
+/// No progress reporting.
+pub fn no_progress(_done: usize, _total: usize) {}
+
+/// Wall-clock time per stage of the whole job (differs between runs, never in files).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JobTimes {
+    pub planner: StageTimes,
+    pub waypoints_s: f64,
+    pub check_s: f64,
+}
+
+/// A mission built from a route and checked as its `.plan` file holds it.
+#[derive(Debug, Clone)]
+pub struct CheckedMission {
+    pub mission: Mission,
+    pub check: MissionCheck,
+    pub waypoints_s: f64,
+    pub check_s: f64,
+}
+
+/// The result of the main job.
+#[derive(Debug, Clone)]
+pub struct PlannedMission {
+    pub mission: Mission,
+    /// The planner's curve in WGS84 (what `.route.json` holds).
+    pub route: Route,
+    /// The same curve in local metres, with the planner's costs and candidates.
+    pub route_local: RouteLocal,
+    /// The terrain check of the mission as written, read back.
+    pub check: MissionCheck,
+    pub times: JobTimes,
+}
+
+/// What a failure is, for a caller that maps failures to its own codes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// The request or the data is bad: fix the input.
+    BadInput,
+    /// The input is fine but no safe mission was found (or the one found fails its check).
+    NoSafePlan,
+}
+
+/// Why the main job gave no mission to fly.
+#[derive(Debug, thiserror::Error)]
+pub enum MissionError {
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    #[error(transparent)]
+    Terrain(#[from] TerrainError),
+    /// A defined point is outside the DEM, in the terrain, or cut off.
+    #[error("{which} {point}: {source}")]
+    Point {
+        which: Which,
+        point: Wgs84,
+        #[source]
+        source: PlanError,
+    },
+    /// The planner found no safe route; `at` is where the best curve fails.
+    #[error("{source}{}", at.map(|w| format!(" (lat,lon {w})")).unwrap_or_default())]
+    Plan {
+        #[source]
+        source: PlanError,
+        at: Option<Wgs84>,
+    },
+    #[error("{source}{}", at.map(|w| format!(" (near {w})")).unwrap_or_default())]
+    Waypoints {
+        #[source]
+        source: WaypointError,
+        at: Option<Wgs84>,
+    },
+    #[error("the {what} at {at} is over {why}; the ground there is unknown")]
+    UnknownGround {
+        what: &'static str,
+        at: Wgs84,
+        why: NoHeight,
+    },
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    #[error(transparent)]
+    Check(#[from] MissionCheckError),
+    #[error("the mission's own .plan text does not read back: {0}")]
+    Format(#[from] formats::ContentError),
+    /// A mission was built but fails its terrain check; it is here so that a caller
+    /// that insists (`--force`) can still write it.
+    #[error("the planned mission fails its terrain check: {}", first_problem(.0))]
+    Unsafe(Box<PlannedMission>),
+}
+
+fn first_problem(p: &PlannedMission) -> &str {
+    p.check
+        .problems
+        .first()
+        .map_or("see the report", |p| p.message.as_str())
+}
+
+impl MissionError {
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            MissionError::Request(_)
+            | MissionError::Terrain(_)
+            | MissionError::Build(_)
+            | MissionError::Check(_)
+            | MissionError::Format(_) => ErrorKind::BadInput,
+            MissionError::Point { source, .. } | MissionError::Plan { source, .. } => {
+                match source {
+                    PlanError::BadRequest(_) => ErrorKind::BadInput,
+                    _ => ErrorKind::NoSafePlan,
+                }
+            }
+            MissionError::Waypoints { .. }
+            | MissionError::UnknownGround { .. }
+            | MissionError::Unsafe(_) => ErrorKind::NoSafePlan,
+        }
+    }
+}
+
+/// The planner's request for a mission: points in local metres, the aircraft's turn
+/// radius, and a corridor one DEM cell wider than the check's, because the legs that
+/// replace the curve run up to a cell off it and must still find the corridor clear.
+pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, MissionError> {
+    r.validate()?;
+    let pts = t.frame.to_local_many(&[r.start, r.direction, r.goal])?;
+    let skeleton_alt = r
+        .skeleton_alt_amsl_m
+        .ok_or(RequestError::Missing("skeleton_alt"))?;
+    let floor = match r.floor_amsl_m {
+        Some(f) => f,
+        None => {
+            let lo = t
+                .grid
+                .raster
+                .min_max_m()
+                .ok_or(RequestError::Missing("known height in the DEM"))?
+                .0;
+            (lo + r.clearance_m).min(skeleton_alt)
+        }
+    };
+    let mut req = PlanRequest::new(
+        [pts[0].0, pts[0].1],
+        [pts[1].0, pts[1].1],
+        [pts[2].0, pts[2].1],
+        skeleton_alt,
+        r.clearance_m,
+        r.ceiling_amsl_m,
+        floor,
+        // A multirotor may turn on the spot; the curve's curvature term needs a radius.
+        r.aircraft.turn_radius_m.max(1.0),
+    );
+    req.lateral_margin_m = r.lateral_margin_m + t.grid.cell_m();
+    r.planner.apply(&mut req);
+    Ok(req)
+}
+
+/// The planner alone: the route for a request, in local metres and in WGS84.
+pub fn plan_route_on(
+    t: &Terrain,
+    r: &MissionRequest,
+    progress: Progress,
+) -> Result<(RouteLocal, Route), MissionError> {
+    let req = planner_request(t, r)?;
+    let local =
+        crate::plan::plan_route_with_progress(&t.grid, &req, progress).map_err(|e| match &e {
+            PlanError::OutsideDem { which, .. }
+            | PlanError::InsideTerrain { which, .. }
+            | PlanError::NotConnected { which, .. }
+            | PlanError::NoSkeleton { which, .. } => MissionError::Point {
+                which: *which,
+                point: match which {
+                    Which::Start => r.start,
+                    Which::Direction => r.direction,
+                    Which::Goal => r.goal,
+                },
+                source: e,
+            },
+            PlanError::NoFeasibleRoute {
+                hit_x_m, hit_y_m, ..
+            } => MissionError::Plan {
+                at: t.wgs84(*hit_x_m, *hit_y_m),
+                source: e,
+            },
+            _ => MissionError::Plan {
+                source: e,
+                at: None,
+            },
+        })?;
+    let route = Route::from_local(&local, &t.frame)?;
+    Ok((local, route))
+}
+
+/// The limits the mission is checked against: the request's clearance, margin, ceiling
+/// and the aircraft's climb and descent limits, sampled at half a DEM cell.
+pub fn check_limits(t: &Terrain, r: &MissionRequest) -> CheckLimits {
+    CheckLimits {
+        clearance_m: r.clearance_m,
+        lateral_margin_m: r.lateral_margin_m,
+        ceiling_amsl_m: Some(r.ceiling_amsl_m),
+        max_climb_deg: Some(r.aircraft.max_climb_deg),
+        max_descent_deg: Some(r.aircraft.max_descent_deg),
+        step_m: CheckLimits::step_for(&t.grid),
+    }
+}
+
+/// From a curve in local metres (`[x, y, alt AMSL]`, start first) to a mission:
+/// home on the ground at the start, the take-off, the fewest waypoints that fly the
+/// curve within the limits, the end action; then the mission's `.plan` text read back
+/// and checked. The check's verdict is returned, not acted on.
+pub fn mission_from_curve(
+    t: &Terrain,
+    r: &MissionRequest,
+    curve_m: &[[f64; 3]],
+) -> Result<CheckedMission, MissionError> {
+    r.validate()?;
+    let clock = Instant::now();
+    let (grid, a) = (&t.grid, &r.aircraft);
+    let (sx, sy) = t.frame.to_local(r.start)?;
+    let ground_start = grid
+        .elevation_m(sx, sy)
+        .map_err(|why| MissionError::UnknownGround {
+            what: "start",
+            at: r.start,
+            why,
+        })?;
+    // Home altitude to the millimetre: the DEM says no more than that.
+    let home = Home::new(
+        r.start.lat_deg,
+        r.start.lon_deg,
+        (ground_start * 1000.0).round() / 1000.0,
+    );
+    // The take-off climbs straight up to at least the clearance (and to the route's own
+    // altitude there, if higher).
+    let takeoff_amsl = ground_start + a.takeoff_agl_m.max(r.clearance_m);
+    let mut curve: Vec<PathPoint> = curve_m
+        .iter()
+        .map(|p| PathPoint {
+            x_m: p[0],
+            y_m: p[1],
+            alt_m: p[2],
+        })
+        .collect();
+    if let Some(first) = curve.first_mut() {
+        first.alt_m = first.alt_m.max(takeoff_amsl);
+    }
+    // In the terrain frame the autopilot holds a height above the ground and
+    // interpolates it between waypoints, so the waypoints are chosen in that mode.
+    let mode = match r.frame {
+        AltFrame::Terrain => AltMode::Agl,
+        AltFrame::Relative | AltFrame::Amsl => AltMode::Amsl,
+    };
+    if mode == AltMode::Agl {
+        for p in curve.iter_mut() {
+            let ground =
+                grid.elevation_m(p.x_m, p.y_m)
+                    .map_err(|why| MissionError::UnknownGround {
+                        what: "route (the terrain frame needs known ground)",
+                        at: t.wgs84(p.x_m, p.y_m).unwrap_or(r.start),
+                        why,
+                    })?;
+            p.alt_m -= ground;
+        }
+    }
+    let limits = check_limits(t, r);
+    let loiter_radius_m = r
+        .loiter_radius_m
+        .unwrap_or_else(|| default_loiter_radius_m(a));
+    let settings = WaypointSettings {
+        limits,
+        turn_radius_m: a.turn_radius_m,
+        max_deviation_m: r.max_deviation_m,
+        mode,
+        goal_loiter_radius_m: match r.end {
+            EndAction::Loiter => loiter_radius_flown_m(a, loiter_radius_m),
+            EndAction::Land | EndAction::Rtl => None,
+        },
+    };
+    let wps_local = curve_to_waypoints(&curve, grid, &settings).map_err(|e| {
+        let at = match &e {
+            WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
+            WaypointError::TooShort => None,
+        };
+        MissionError::Waypoints { source: e, at }
+    })?;
+    let xy: Vec<(f64, f64)> = wps_local.iter().map(|p| (p.x_m, p.y_m)).collect();
+    let mut geo_wps = Vec::with_capacity(wps_local.len());
+    for (p, pos) in wps_local.iter().zip(t.frame.to_wgs84_many(&xy)?) {
+        let ground = grid.elevation_m(p.x_m, p.y_m);
+        let alt_amsl_m = match (mode, ground) {
+            (AltMode::Amsl, _) => p.alt_m,
+            (AltMode::Agl, Ok(g)) => p.alt_m + g,
+            (AltMode::Agl, Err(why)) => {
+                return Err(MissionError::UnknownGround {
+                    what: "waypoint (the terrain frame needs known ground)",
+                    at: pos,
+                    why,
+                });
+            }
+        };
+        geo_wps.push(GeoWaypoint {
+            pos,
+            alt_amsl_m,
+            ground_amsl_m: ground.unwrap_or(f64::NAN),
+        });
+    }
+    let build = BuildSpec {
+        firmware: r.firmware,
+        aircraft: *a,
+        frame: r.frame,
+        end: r.end,
+        loiter_radius_m,
+    };
+    let mission = build_mission(home, &geo_wps, &build)?;
+    let waypoints_s = clock.elapsed().as_secs_f64();
+    // The check runs on the mission as the .plan file holds it, read back.
+    let clock = Instant::now();
+    let reread = formats::plan::read_plan(&formats::plan::write_plan(&mission)?)?;
+    let check = check_mission(&reread, grid, &t.frame, &limits, a, a.turn_radius_m)?;
+    Ok(CheckedMission {
+        mission,
+        check,
+        waypoints_s,
+        check_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// The main job: route, waypoints, mission, check. A mission that fails its check
+/// comes back as [`MissionError::Unsafe`], which carries it.
+///
+/// See the crate root for an example that plans the shipped Rainier mission.
+pub fn plan_mission(
+    t: &Terrain,
+    r: &MissionRequest,
+    progress: Progress,
+) -> Result<PlannedMission, MissionError> {
+    let (route_local, route) = plan_route_on(t, r, progress)?;
+    let checked = mission_from_curve(t, r, &route_local.samples_m)?;
+    let planned = PlannedMission {
+        mission: checked.mission,
+        route,
+        times: JobTimes {
+            planner: route_local.times,
+            waypoints_s: checked.waypoints_s,
+            check_s: checked.check_s,
+        },
+        route_local,
+        check: checked.check,
+    };
+    if planned.check.ok() {
+        Ok(planned)
+    } else {
+        Err(MissionError::Unsafe(Box::new(planned)))
+    }
+}
