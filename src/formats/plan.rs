@@ -1,23 +1,32 @@
 //! QGroundControl `.plan` files (JSON), as QGC's developer guide ("Plan File Format")
-//! describes them and QGC writes them.
+//! describes them and QGC writes them, read and written through typed serde structs
+//! ([`PlanFile`] and the types it holds).
 //!
 //! Written as QGC writes: keys in sorted order, four-space indent, `fileType` "Plan",
 //! `version` 1, a `mission` of `version` 2 holding only `SimpleItem`s, and always an
 //! empty `geoFence` and `rallyPoints` (MAVSDK's importer refuses a plan without them).
 //!
 //! Reading rules:
+//! - Errors name the JSON path of the bad value (`mission.items[3].params[4]: invalid
+//!   type: string "x", expected f64`), or the line and column when the text is not
+//!   JSON at all.
+//! - `fileType`, `version` and `mission.version` are checked before anything else, so
+//!   a file of another kind or version is named as such and not by its first field
+//!   that does not fit.
 //! - `firmwareType` (MAV_AUTOPILOT): 3 is ArduPilot, 12 is PX4; 0 (generic) or a
 //!   missing field is taken as PX4, because QGC's generic firmware, like PX4, does not
 //!   keep the home as item 0. Any other number is refused.
 //! - `plannedHomePosition` becomes [`Mission::home`]; `[0, 0, alt]` (QGC's "no home")
 //!   reads as no home, and a mission without home is written as `[0, 0, 0]`.
 //! - Items: `params` (7 entries, `null` = NaN for params 1-4) and `frame` are the
-//!   truth; QGC's display fields (`Altitude`, `AltitudeMode`, `AMSLAltAboveTerrain`)
-//!   are written for QGC's editor but ignored on reading.
+//!   truth; QGC's display fields (`Altitude`, `AltitudeMode`, `AMSLAltAboveTerrain`,
+//!   `doJumpId`) are written for QGC's editor but not read.
 //! - A `ComplexItem` (survey, corridor scan, structure scan) is refused by name and
-//!   index: its waypoints exist only once QGC expands it.
+//!   index: its waypoints exist only once QGC expands it. Any other `type` is refused.
+//! - `geoFence` and `rallyPoints` are checked for shape but not carried into the
+//!   [`Mission`], which has no place for them.
 
-use serde_json::{Map, Value, json};
+use serde::{Deserialize, Serialize, Serializer, de::DeserializeOwned};
 
 use super::{
     BadField, ContentError, ItemFields, e7_deg, f32_for_text, file_frame, is_global,
@@ -38,6 +47,337 @@ pub mod qgc_alt_mode {
     pub const NONE: u8 = 5;
 }
 
+/// The plan file version this reader and writer know.
+pub const PLAN_VERSION: u64 = 1;
+/// The `mission` object version this reader and writer know.
+pub const MISSION_VERSION: u64 = 2;
+/// The `geoFence` and `rallyPoints` object versions QGC writes today.
+pub const FENCE_RALLY_VERSION: u32 = 2;
+
+// Field order in every struct is the sorted order QGC writes keys in (QJsonObject
+// sorts them), so our files diff cleanly against QGC's own.
+
+/// A whole `.plan` file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanFile {
+    /// Always "Plan".
+    #[serde(rename = "fileType")]
+    pub file_type: String,
+    #[serde(rename = "geoFence", default)]
+    pub geo_fence: GeoFence,
+    #[serde(
+        rename = "groundStation",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub ground_station: Option<String>,
+    pub mission: PlanMission,
+    #[serde(rename = "rallyPoints", default)]
+    pub rally_points: RallyPoints,
+    pub version: u64,
+}
+
+/// The `mission` object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanMission {
+    #[serde(
+        rename = "cruiseSpeed",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub cruise_speed_m_s: Option<f64>,
+    /// MAV_AUTOPILOT.
+    #[serde(
+        rename = "firmwareType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub firmware_type: Option<u8>,
+    /// A [`qgc_alt_mode`] for QGC's editor; not read.
+    #[serde(
+        rename = "globalPlanAltitudeMode",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub global_plan_altitude_mode: Option<u8>,
+    #[serde(
+        rename = "hoverSpeed",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub hover_speed_m_s: Option<f64>,
+    pub items: Vec<PlanItem>,
+    /// `[latitude, longitude, altitude AMSL]`.
+    #[serde(
+        rename = "plannedHomePosition",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub planned_home_position: Option<[f64; 3]>,
+    /// MAV_TYPE.
+    #[serde(
+        rename = "vehicleType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub vehicle_type: Option<u8>,
+    pub version: u64,
+}
+
+/// One entry of `mission.items`; its `type` key says which kind.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(try_from = "ItemIn")]
+pub enum PlanItem {
+    SimpleItem(SimpleItem),
+    ComplexItem(ComplexItem),
+}
+
+/// A MAVLink mission item as QGC stores it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimpleItem {
+    /// QGC's display of an AMSL altitude; `null` otherwise. Not read.
+    #[serde(rename = "AMSLAltAboveTerrain")]
+    pub amsl_alt_above_terrain_m: Option<f64>,
+    /// QGC's display of param7. Not read.
+    #[serde(rename = "Altitude")]
+    pub altitude_m: Option<f64>,
+    /// A [`qgc_alt_mode`] for QGC's editor. Not read.
+    #[serde(rename = "AltitudeMode", skip_serializing_if = "Option::is_none")]
+    pub altitude_mode: Option<u8>,
+    #[serde(rename = "autoContinue")]
+    pub auto_continue: bool,
+    /// MAV_CMD.
+    pub command: u16,
+    /// QGC numbers items from 1 in file order; DO_JUMP targets refer to these. Not
+    /// read: the position in `items` is the truth.
+    #[serde(rename = "doJumpId", skip_serializing_if = "Option::is_none")]
+    pub do_jump_id: Option<u32>,
+    /// MAV_FRAME, the plain (not `_INT`) numbers.
+    pub frame: u8,
+    /// param1..param7 of MISSION_ITEM; `null` is NaN ("unused").
+    pub params: [Option<f64>; 7],
+}
+
+/// A pattern QGC expands into simple items when it uploads (survey, corridor scan,
+/// structure scan). Only its kind is kept, to name it when it is refused.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ComplexItem {
+    #[serde(rename = "complexItemType")]
+    pub complex_item_type: String,
+}
+
+/// The `type` values QGC writes in `mission.items`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+enum ItemKind {
+    SimpleItem,
+    ComplexItem,
+}
+
+/// An item as read, before it is sorted by `type`. Read as a plain struct (serde's
+/// tagged enums buffer the item first and lose the path of an error inside it), so
+/// a bad value is named by its full path. The display fields are not declared: they
+/// are ignored as any unknown key is.
+#[derive(Deserialize)]
+struct ItemIn {
+    #[serde(rename = "type")]
+    kind: ItemKind,
+    #[serde(rename = "complexItemType")]
+    complex_item_type: Option<String>,
+    #[serde(rename = "autoContinue")]
+    auto_continue: Option<bool>,
+    command: Option<u16>,
+    frame: Option<u8>,
+    params: Option<[Option<f64>; 7]>,
+}
+
+impl TryFrom<ItemIn> for PlanItem {
+    type Error = String;
+    fn try_from(it: ItemIn) -> Result<Self, String> {
+        let missing = |key: &str| format!("missing field `{key}`");
+        Ok(match it.kind {
+            ItemKind::ComplexItem => PlanItem::ComplexItem(ComplexItem {
+                complex_item_type: it.complex_item_type.unwrap_or_else(|| "unknown".into()),
+            }),
+            ItemKind::SimpleItem => PlanItem::SimpleItem(SimpleItem {
+                amsl_alt_above_terrain_m: None,
+                altitude_m: None,
+                altitude_mode: None,
+                // QGC always writes it; a hand-written item without it continues.
+                auto_continue: it.auto_continue.unwrap_or(true),
+                command: it.command.ok_or_else(|| missing("command"))?,
+                do_jump_id: None,
+                frame: it.frame.ok_or_else(|| missing("frame"))?,
+                params: it.params.ok_or_else(|| missing("params"))?,
+            }),
+        })
+    }
+}
+
+impl Serialize for PlanItem {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        /// The item's own keys, then `type`: sorted, as QGC writes them.
+        #[derive(Serialize)]
+        struct Tagged<'a, T> {
+            #[serde(flatten)]
+            item: &'a T,
+            #[serde(rename = "type")]
+            kind: ItemKind,
+        }
+        match self {
+            PlanItem::SimpleItem(item) => Tagged {
+                item,
+                kind: ItemKind::SimpleItem,
+            }
+            .serialize(s),
+            PlanItem::ComplexItem(item) => Tagged {
+                item,
+                kind: ItemKind::ComplexItem,
+            }
+            .serialize(s),
+        }
+    }
+}
+
+/// The `geoFence` object (version 2: lists of circles and polygons).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GeoFence {
+    #[serde(default)]
+    pub circles: Vec<FenceCircle>,
+    #[serde(default)]
+    pub polygons: Vec<FencePolygon>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<u32>,
+}
+
+impl Default for GeoFence {
+    fn default() -> Self {
+        GeoFence {
+            circles: Vec::new(),
+            polygons: Vec::new(),
+            version: Some(FENCE_RALLY_VERSION),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FenceCircle {
+    pub circle: FenceCircleShape,
+    /// True: the vehicle must stay inside; false: outside.
+    pub inclusion: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<u32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FenceCircleShape {
+    /// `[latitude, longitude]`.
+    pub center: [f64; 2],
+    pub radius: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FencePolygon {
+    /// True: the vehicle must stay inside; false: outside.
+    pub inclusion: bool,
+    /// Vertices as `[latitude, longitude]`.
+    pub polygon: Vec<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<u32>,
+}
+
+/// The `rallyPoints` object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RallyPoints {
+    /// `[latitude, longitude, altitude]`.
+    #[serde(default)]
+    pub points: Vec<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<u32>,
+}
+
+impl Default for RallyPoints {
+    fn default() -> Self {
+        RallyPoints {
+            points: Vec::new(),
+            version: Some(FENCE_RALLY_VERSION),
+        }
+    }
+}
+
+/// The keys that say what a file is, read before the rest (see the module doc).
+#[derive(Deserialize)]
+struct PlanHeader {
+    #[serde(rename = "fileType")]
+    file_type: Option<serde_json::Value>,
+    version: Option<u64>,
+    mission: Option<MissionHeader>,
+}
+
+#[derive(Deserialize)]
+struct MissionHeader {
+    version: Option<u64>,
+}
+
+impl PlanHeader {
+    fn check(&self) -> Result<(), ContentError> {
+        match &self.file_type {
+            Some(serde_json::Value::String(s)) if s == "Plan" => {}
+            Some(other) => {
+                return Err(ContentError::new(
+                    "fileType",
+                    format!("expected \"Plan\", found {other} (not a QGroundControl plan file)"),
+                ));
+            }
+            None => {
+                return Err(ContentError::new(
+                    "fileType",
+                    "missing (not a QGroundControl plan file)",
+                ));
+            }
+        }
+        if let Some(v) = self.version.filter(|&v| v != PLAN_VERSION) {
+            return Err(ContentError::new(
+                "version",
+                format!("plan file version {v} is not supported (only {PLAN_VERSION})"),
+            ));
+        }
+        if let Some(v) = self
+            .mission
+            .as_ref()
+            .and_then(|m| m.version)
+            .filter(|&v| v != MISSION_VERSION)
+        {
+            return Err(ContentError::new(
+                "mission.version",
+                format!(
+                    "mission version {v} is not supported (only {MISSION_VERSION}; re-save it in a current QGroundControl)"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Deserialize JSON text, naming the path of a value that does not fit, or the line
+/// and column of text that is not JSON.
+pub(crate) fn from_json<T: DeserializeOwned>(text: &str) -> Result<T, ContentError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        match inner.classify() {
+            serde_json::error::Category::Data => {
+                let place = if path == "." { "(top level)".into() } else { path };
+                ContentError::new(place, inner.to_string())
+            }
+            _ => ContentError::new(
+                format!("line {} column {}", inner.line(), inner.column()),
+                format!("not valid JSON ({inner}); is the file truncated?"),
+            ),
+        }
+    })
+}
+
 fn alt_mode_of(frame: u8) -> Option<u8> {
     AltFrame::from_mav_frame(frame).map(|f| match f {
         AltFrame::Relative => qgc_alt_mode::RELATIVE,
@@ -46,314 +386,146 @@ fn alt_mode_of(frame: u8) -> Option<u8> {
     })
 }
 
-/// A JSON number for a param: `null` for NaN (JSON has no NaN; QGC writes null).
-fn param_value(x: f64) -> Value {
-    if x.is_finite() { json!(x) } else { Value::Null }
+/// A param as the file holds it: `None` (`null`) for NaN, since JSON has no NaN.
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
 }
 
-/// Render a mission as a QGC `.plan` document.
-pub fn write_plan(mission: &Mission) -> Result<String, ContentError> {
-    // DO_JUMP targets in a plan are QGC's doJumpIds (ArduPilot numbering).
-    let mut numbered = mission.clone();
-    super::set_firmware(&mut numbered, Firmware::ArduPilot);
-    let mut items = Vec::with_capacity(mission.items.len());
-    for (i, it) in numbered.items.iter().enumerate() {
-        let place = format!("mission.items[{i}]");
-        if is_global(it.frame) && !it.alt_m.is_finite() {
-            return Err(ContentError::new(
-                place,
-                "altitude is not a number; a .plan cannot carry it",
-            ));
+impl PlanFile {
+    /// The plan QGC would write for this mission.
+    pub fn from_mission(mission: &Mission) -> Result<PlanFile, ContentError> {
+        // DO_JUMP targets in a plan are QGC's doJumpIds (ArduPilot numbering).
+        let mut numbered = mission.clone();
+        super::set_firmware(&mut numbered, Firmware::ArduPilot);
+        let mut items = Vec::with_capacity(mission.items.len());
+        for (i, it) in numbered.items.iter().enumerate() {
+            if is_global(it.frame) && !it.alt_m.is_finite() {
+                return Err(ContentError::new(
+                    format!("mission.items[{i}]"),
+                    "altitude is not a number; a .plan cannot carry it",
+                ));
+            }
+            let (x, y) = item_xy(it);
+            let alt = f32_for_text(it.alt_m);
+            let p = |k: usize| finite(f32_for_text(it.params[k]));
+            items.push(PlanItem::SimpleItem(SimpleItem {
+                amsl_alt_above_terrain_m: match it.alt_frame() {
+                    Some(AltFrame::Amsl) => Some(alt),
+                    _ => None,
+                },
+                altitude_m: finite(alt),
+                altitude_mode: Some(alt_mode_of(it.frame).unwrap_or(qgc_alt_mode::RELATIVE)),
+                auto_continue: it.autocontinue,
+                command: it.command,
+                do_jump_id: Some(i as u32 + 1),
+                frame: file_frame(it.frame),
+                params: [p(0), p(1), p(2), p(3), finite(x), finite(y), finite(alt)],
+            }));
         }
-        let (x, y) = item_xy(it);
-        let alt = f32_for_text(it.alt_m);
-        let mut params: Vec<Value> = it
-            .params
+        let modes: Vec<u8> = mission
+            .items
             .iter()
-            .map(|p| param_value(f32_for_text(*p)))
+            .filter_map(|it| alt_mode_of(it.frame))
             .collect();
-        params.push(json!(x));
-        params.push(json!(y));
-        params.push(param_value(alt));
-        let amsl_above_terrain = match it.alt_frame() {
-            Some(AltFrame::Amsl) => json!(alt),
-            _ => Value::Null,
+        let global_mode = match modes.first() {
+            Some(&m) if modes.iter().all(|&x| x == m) => m,
+            Some(_) => qgc_alt_mode::MIXED,
+            None => qgc_alt_mode::RELATIVE,
         };
-        let mut o = Map::new();
-        o.insert("AMSLAltAboveTerrain".into(), amsl_above_terrain);
-        o.insert("Altitude".into(), param_value(alt));
-        o.insert(
-            "AltitudeMode".into(),
-            json!(alt_mode_of(it.frame).unwrap_or(qgc_alt_mode::RELATIVE)),
-        );
-        o.insert("autoContinue".into(), json!(it.autocontinue));
-        o.insert("command".into(), json!(it.command));
-        // QGC numbers items from 1 in file order; DO_JUMP targets refer to these.
-        o.insert("doJumpId".into(), json!(i + 1));
-        o.insert("frame".into(), json!(file_frame(it.frame)));
-        o.insert("params".into(), Value::Array(params));
-        o.insert("type".into(), json!("SimpleItem"));
-        items.push(Value::Object(o));
+        let home = match mission.home {
+            Some(h) => [e7_deg(h.lat_e7), e7_deg(h.lon_e7), h.alt_amsl_m],
+            None => [0.0; 3],
+        };
+        Ok(PlanFile {
+            file_type: "Plan".into(),
+            geo_fence: GeoFence::default(),
+            ground_station: Some("mavplan".into()),
+            mission: PlanMission {
+                cruise_speed_m_s: Some(mission.cruise_speed_m_s),
+                firmware_type: Some(mission.firmware.mav_autopilot()),
+                global_plan_altitude_mode: Some(global_mode),
+                hover_speed_m_s: Some(mission.hover_speed_m_s),
+                items,
+                planned_home_position: Some(home),
+                vehicle_type: Some(mission.vehicle_type),
+                version: MISSION_VERSION,
+            },
+            rally_points: RallyPoints::default(),
+            version: PLAN_VERSION,
+        })
     }
 
-    let modes: Vec<u8> = mission
-        .items
-        .iter()
-        .filter_map(|it| alt_mode_of(it.frame))
-        .collect();
-    let global_mode = match modes.first() {
-        Some(&m) if modes.iter().all(|&x| x == m) => m,
-        Some(_) => qgc_alt_mode::MIXED,
-        None => qgc_alt_mode::RELATIVE,
-    };
-    let home = match mission.home {
-        Some(h) => json!([e7_deg(h.lat_e7), e7_deg(h.lon_e7), h.alt_amsl_m]),
-        None => json!([0, 0, 0]),
-    };
-    let doc = json!({
-        "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
-        "groundStation": "mavplan",
-        "mission": {
-            "cruiseSpeed": mission.cruise_speed_m_s,
-            "firmwareType": mission.firmware.mav_autopilot(),
-            "globalPlanAltitudeMode": global_mode,
-            "hoverSpeed": mission.hover_speed_m_s,
-            "items": items,
-            "plannedHomePosition": home,
-            "vehicleType": mission.vehicle_type,
-            "version": 2,
-        },
-        "rallyPoints": {"points": [], "version": 2},
-        "version": 1,
-    });
-    let mut out = Vec::new();
-    let fmt = serde_json::ser::PrettyFormatter::with_indent(b"    ");
-    let mut ser = serde_json::Serializer::with_formatter(&mut out, fmt);
-    serde::Serialize::serialize(&doc, &mut ser)
-        .map_err(|e| ContentError::new("(document)", e.to_string()))?;
-    let mut s =
-        String::from_utf8(out).map_err(|e| ContentError::new("(document)", e.to_string()))?;
-    s.push('\n');
-    Ok(s)
-}
-
-fn type_name(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "an array",
-        Value::Object(_) => "an object",
-    }
-}
-
-fn get<'a>(o: &'a Map<String, Value>, place: &str, key: &str) -> Result<&'a Value, ContentError> {
-    o.get(key)
-        .ok_or_else(|| ContentError::new(place, format!("missing \"{key}\"")))
-}
-
-fn as_object<'a>(v: &'a Value, place: &str) -> Result<&'a Map<String, Value>, ContentError> {
-    v.as_object().ok_or_else(|| {
-        ContentError::new(place, format!("expected an object, found {}", type_name(v)))
-    })
-}
-
-fn as_f64(v: &Value, place: &str) -> Result<f64, ContentError> {
-    v.as_f64().ok_or_else(|| {
-        ContentError::new(place, format!("expected a number, found {}", type_name(v)))
-    })
-}
-
-fn as_uint(v: &Value, place: &str, max: u64) -> Result<u64, ContentError> {
-    match v.as_u64() {
-        Some(n) if n <= max => Ok(n),
-        _ if max == u64::MAX => Err(ContentError::new(
-            place,
-            format!("expected a whole number >= 0, found {v}"),
-        )),
-        _ => Err(ContentError::new(
-            place,
-            format!("expected a whole number 0..={max}, found {v}"),
-        )),
-    }
-}
-
-/// Parse a QGC `.plan` document.
-pub fn read_plan(text: &str) -> Result<Mission, ContentError> {
-    let doc: Value = serde_json::from_str(text).map_err(|e| {
-        ContentError::new(
-            format!("line {} column {}", e.line(), e.column()),
-            format!("not valid JSON ({e}); is the file truncated?"),
-        )
-    })?;
-    let top = as_object(&doc, "(top level)")?;
-    match top.get("fileType") {
-        Some(Value::String(s)) if s == "Plan" => {}
-        Some(other) => {
-            return Err(ContentError::new(
-                "fileType",
-                format!("expected \"Plan\", found {other} (not a QGroundControl plan file)"),
-            ));
+    /// The mission this plan flies. Versions are the caller's to check (see
+    /// [`read_plan`]).
+    pub fn to_mission(&self) -> Result<Mission, ContentError> {
+        let m = &self.mission;
+        let firmware = match m.firmware_type {
+            None | Some(0) => Firmware::Px4,
+            Some(n) => Firmware::from_mav_autopilot(n).ok_or_else(|| {
+                ContentError::new(
+                    "mission.firmwareType",
+                    format!("MAV_AUTOPILOT {n} is not supported (3 ArduPilot, 12 PX4, 0 generic)"),
+                )
+            })?,
+        };
+        let mut mission = Mission::new(firmware, m.vehicle_type.unwrap_or(0));
+        if let Some(v) = m.cruise_speed_m_s {
+            mission.cruise_speed_m_s = v;
         }
-        None => {
-            return Err(ContentError::new(
-                "fileType",
-                "missing (not a QGroundControl plan file)",
-            ));
+        if let Some(v) = m.hover_speed_m_s {
+            mission.hover_speed_m_s = v;
         }
-    }
-    let version = as_uint(get(top, "(top level)", "version")?, "version", u64::MAX)?;
-    if version != 1 {
-        return Err(ContentError::new(
-            "version",
-            format!("plan file version {version} is not supported (only 1)"),
-        ));
-    }
-    let m = as_object(get(top, "(top level)", "mission")?, "mission")?;
-    let mversion = as_uint(get(m, "mission", "version")?, "mission.version", u64::MAX)?;
-    if mversion != 2 {
-        return Err(ContentError::new(
-            "mission.version",
-            format!(
-                "mission version {mversion} is not supported (only 2; re-save it in a current QGroundControl)"
-            ),
-        ));
-    }
-    let firmware = match m.get("firmwareType") {
-        None => Firmware::Px4,
-        Some(v) => {
-            let n = as_uint(v, "mission.firmwareType", 255)? as u8;
-            match n {
-                0 => Firmware::Px4,
-                _ => Firmware::from_mav_autopilot(n).ok_or_else(|| {
-                    ContentError::new(
-                        "mission.firmwareType",
-                        format!(
-                            "MAV_AUTOPILOT {n} is not supported (3 ArduPilot, 12 PX4, 0 generic)"
-                        ),
-                    )
-                })?,
+        if let Some([lat, lon, alt]) = m.planned_home_position {
+            super::check_lat_lon(lat, lon)
+                .map_err(|msg| ContentError::new("mission.plannedHomePosition", msg))?;
+            if lat != 0.0 || lon != 0.0 {
+                mission.home = Some(Home::new(lat, lon, alt));
             }
         }
-    };
-    let vehicle_type = match m.get("vehicleType") {
-        None => 0,
-        Some(v) => as_uint(v, "mission.vehicleType", 255)? as u8,
-    };
-    let mut mission = Mission::new(firmware, vehicle_type);
-    for (key, field) in [
-        ("cruiseSpeed", &mut mission.cruise_speed_m_s),
-        ("hoverSpeed", &mut mission.hover_speed_m_s),
-    ] {
-        if let Some(v) = m.get(key) {
-            *field = as_f64(v, &format!("mission.{key}"))?;
+        for (i, item) in m.items.iter().enumerate() {
+            let item = match item {
+                PlanItem::SimpleItem(s) => s,
+                PlanItem::ComplexItem(c) => {
+                    return Err(ContentError::new(
+                        format!("mission.items[{i}]"),
+                        format!(
+                            "complex item \"{}\" is not supported: mavplan reads only SimpleItem; \
+                             expand it to waypoints in QGroundControl first (or export .waypoints)",
+                            c.complex_item_type
+                        ),
+                    ));
+                }
+            };
+            mission.items.push(simple_to_model(item, i)?);
         }
+        // The file's DO_JUMP targets are doJumpIds; give them the firmware's numbering.
+        mission.firmware = Firmware::ArduPilot;
+        super::set_firmware(&mut mission, firmware);
+        Ok(mission)
     }
-    if let Some(v) = m.get("plannedHomePosition") {
-        let place = "mission.plannedHomePosition";
-        let a = v.as_array().filter(|a| a.len() == 3).ok_or_else(|| {
-            ContentError::new(place, "expected [latitude, longitude, altitude AMSL]")
-        })?;
-        let lat = as_f64(&a[0], &format!("{place}[0]"))?;
-        let lon = as_f64(&a[1], &format!("{place}[1]"))?;
-        let alt = as_f64(&a[2], &format!("{place}[2]"))?;
-        super::check_lat_lon(lat, lon).map_err(|msg| ContentError::new(place, msg))?;
-        if lat != 0.0 || lon != 0.0 {
-            mission.home = Some(Home::new(lat, lon, alt));
-        }
-    }
-    let items = get(m, "mission", "items")?
-        .as_array()
-        .ok_or_else(|| ContentError::new("mission.items", "expected an array of mission items"))?;
-    for (i, v) in items.iter().enumerate() {
-        mission.items.push(read_item(v, i)?);
-    }
-    // The file's DO_JUMP targets are doJumpIds; give them the firmware's numbering.
-    mission.firmware = Firmware::ArduPilot;
-    super::set_firmware(&mut mission, firmware);
-    Ok(mission)
 }
 
-fn read_item(v: &Value, i: usize) -> Result<MissionItem, ContentError> {
-    let place = format!("mission.items[{i}]");
-    let o = as_object(v, &place)?;
-    match o.get("type").and_then(Value::as_str) {
-        Some("SimpleItem") => {}
-        Some("ComplexItem") => {
-            let kind = o
-                .get("complexItemType")
-                .and_then(Value::as_str)
-                .unwrap_or("unknown");
-            return Err(ContentError::new(
-                place,
-                format!(
-                    "complex item \"{kind}\" is not supported: mavplan reads only SimpleItem; \
-                     expand it to waypoints in QGroundControl first (or export .waypoints)"
-                ),
-            ));
-        }
-        Some(other) => {
-            return Err(ContentError::new(
-                format!("{place}.type"),
-                format!("unknown item type \"{other}\" (expected SimpleItem)"),
-            ));
-        }
-        None => return Err(ContentError::new(format!("{place}.type"), "missing")),
-    }
-    let command = as_uint(
-        get(o, &place, "command")?,
-        &format!("{place}.command"),
-        65535,
-    )? as u16;
-    let frame_file = as_uint(get(o, &place, "frame")?, &format!("{place}.frame"), 255)? as u8;
-    let frame_model = model_frame(frame_file);
-    let autocontinue = match o.get("autoContinue") {
-        None => true,
-        Some(Value::Bool(b)) => *b,
-        Some(other) => {
-            return Err(ContentError::new(
-                format!("{place}.autoContinue"),
-                format!("expected true or false, found {other}"),
-            ));
-        }
-    };
-    let pplace = format!("{place}.params");
-    let params = get(o, &place, "params")?
-        .as_array()
-        .filter(|a| a.len() == 7)
-        .ok_or_else(|| ContentError::new(&pplace, "expected an array of 7 params"))?;
-    // null stands for NaN ("unused") in params; JSON has no NaN.
-    let num = |k: usize| -> Result<f64, ContentError> {
-        match &params[k] {
-            Value::Null => Ok(f64::NAN),
-            v => as_f64(v, &format!("{pplace}[{k}]")),
-        }
-    };
+fn simple_to_model(it: &SimpleItem, i: usize) -> Result<MissionItem, ContentError> {
+    let pplace = format!("mission.items[{i}].params");
+    let num = |k: usize| it.params[k].unwrap_or(f64::NAN);
     let mut p4 = [0f32; 4];
     for (k, p) in p4.iter_mut().enumerate() {
-        *p = num(k)? as f32;
+        *p = num(k) as f32;
     }
-    let global = is_global(frame_model);
-    let (x, y, z) = (num(4)?, num(5)?, num(6)?);
-    let (x, y) = if global {
-        (x, y)
+    let (x, y) = if is_global(model_frame(it.frame)) {
+        (num(4), num(5))
     } else {
         // Integers on the wire cannot be NaN: an unused x/y is 0.
-        (
-            if x.is_nan() { 0.0 } else { x },
-            if y.is_nan() { 0.0 } else { y },
-        )
+        (it.params[4].unwrap_or(0.0), it.params[5].unwrap_or(0.0))
     };
     item_from_fields(ItemFields {
-        command,
-        file_frame: frame_file,
+        command: it.command,
+        file_frame: it.frame,
         params: p4,
         x,
         y,
-        alt_m: z,
-        autocontinue,
+        alt_m: num(6),
+        autocontinue: it.auto_continue,
     })
     .map_err(|(field, msg)| match field {
         BadField::Altitude => ContentError::new(format!("{pplace}[6]"), msg),
@@ -361,10 +533,31 @@ fn read_item(v: &Value, i: usize) -> Result<MissionItem, ContentError> {
     })
 }
 
+/// Render a mission as a QGC `.plan` document.
+pub fn write_plan(mission: &Mission) -> Result<String, ContentError> {
+    let file = PlanFile::from_mission(mission)?;
+    let mut out = Vec::new();
+    let fmt = serde_json::ser::PrettyFormatter::with_indent(b"    ");
+    let mut ser = serde_json::Serializer::with_formatter(&mut out, fmt);
+    file.serialize(&mut ser)
+        .map_err(|e| ContentError::new("(document)", e.to_string()))?;
+    let mut s =
+        String::from_utf8(out).map_err(|e| ContentError::new("(document)", e.to_string()))?;
+    s.push('\n');
+    Ok(s)
+}
+
+/// Parse a QGC `.plan` document.
+pub fn read_plan(text: &str) -> Result<Mission, ContentError> {
+    from_json::<PlanHeader>(text)?.check()?;
+    from_json::<PlanFile>(text)?.to_mission()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::mission::{cmd, frame, mav_type};
+    use serde_json::{Value, json};
 
     fn sample() -> Mission {
         let mut m = Mission::new(Firmware::Px4, mav_type::QUADROTOR);
@@ -515,5 +708,116 @@ mod tests {
         assert!(e.place.starts_with("line "), "{e}");
         let e = read_plan(&s.replace("\"Plan\"", "\"GeoFence\"")).unwrap_err();
         assert_eq!(e.place, "fileType");
+    }
+    #[test]
+    fn type_errors_name_the_full_path() {
+        let s = write_plan(&sample()).unwrap();
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["mission"]["items"][1]["params"][4] = json!("north");
+        let e = read_plan(&v.to_string()).unwrap_err();
+        assert_eq!(e.place, "mission.items[1].params[4]");
+        assert!(e.message.starts_with("invalid type: string \"north\""), "{e}");
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["mission"]["items"][0]["command"] = json!(70000);
+        assert_eq!(
+            read_plan(&v.to_string()).unwrap_err().place,
+            "mission.items[0].command"
+        );
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["mission"]["cruiseSpeed"] = json!("fast");
+        assert_eq!(
+            read_plan(&v.to_string()).unwrap_err().place,
+            "mission.cruiseSpeed"
+        );
+    }
+
+    #[test]
+    fn unknown_or_missing_item_type_is_refused() {
+        let s = write_plan(&sample()).unwrap();
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["mission"]["items"][2]["type"] = json!("FancyItem");
+        let e = read_plan(&v.to_string()).unwrap_err();
+        assert_eq!(e.place, "mission.items[2].type");
+        assert!(e.message.contains("FancyItem"), "{e}");
+        v["mission"]["items"][2].as_object_mut().unwrap().remove("type");
+        let e = read_plan(&v.to_string()).unwrap_err();
+        assert_eq!(e.place, "mission.items[2]");
+        assert!(e.message.contains("`type`"), "{e}");
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["mission"]["items"][0].as_object_mut().unwrap().remove("frame");
+        let e = read_plan(&v.to_string()).unwrap_err();
+        assert_eq!(e.place, "mission.items[0]");
+        assert!(e.message.contains("`frame`"), "{e}");
+    }
+
+    #[test]
+    fn display_fields_are_not_read() {
+        // QGC's editor fields may hold anything; params and frame are the truth.
+        let s = write_plan(&sample()).unwrap();
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["mission"]["items"][0]["Altitude"] = json!("tall");
+        v["mission"]["items"][0]["AltitudeMode"] = json!(null);
+        v["mission"]["items"][0]["doJumpId"] = json!(99);
+        let back = read_plan(&v.to_string()).unwrap();
+        assert!(same(&sample(), &back));
+    }
+
+    #[test]
+    fn versions_are_checked_first() {
+        let s = write_plan(&sample()).unwrap();
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["version"] = json!(2);
+        // Even when the rest does not fit, the version is what is named.
+        v["mission"]["items"] = json!("not a list");
+        let e = read_plan(&v.to_string()).unwrap_err();
+        assert_eq!(e.place, "version");
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["mission"]["version"] = json!(1);
+        assert_eq!(
+            read_plan(&v.to_string()).unwrap_err().place,
+            "mission.version"
+        );
+        let e = read_plan(r#"{"type": "FeatureCollection"}"#).unwrap_err();
+        assert_eq!(e.place, "fileType");
+    }
+
+    #[test]
+    fn fence_and_rally_points_are_read_for_shape() {
+        // The guide's version-2 fence: circles and polygons of [lat, lon].
+        let s = write_plan(&sample()).unwrap();
+        let mut v: Value = serde_json::from_str(&s).unwrap();
+        v["geoFence"]["circles"] = json!([{
+            "circle": {"center": [47.39, 8.54], "radius": 120.5},
+            "inclusion": true, "version": 1
+        }]);
+        v["geoFence"]["polygons"] = json!([{
+            "inclusion": false, "polygon": [[47.0, 8.0], [47.1, 8.0], [47.1, 8.1]], "version": 1
+        }]);
+        v["rallyPoints"]["points"] = json!([[47.4, 8.55, 500.0]]);
+        let file: PlanFile = from_json(&v.to_string()).unwrap();
+        assert_eq!(file.geo_fence.circles[0].circle.radius, 120.5);
+        assert!(!file.geo_fence.polygons[0].inclusion);
+        assert_eq!(file.rally_points.points, vec![[47.4, 8.55, 500.0]]);
+        assert!(read_plan(&v.to_string()).is_ok());
+        v["geoFence"]["circles"][0]["circle"]["radius"] = json!("wide");
+        assert_eq!(
+            read_plan(&v.to_string()).unwrap_err().place,
+            "geoFence.circles[0].circle.radius"
+        );
+    }
+
+    #[test]
+    fn items_keep_qgc_key_order() {
+        let s = write_plan(&sample()).unwrap();
+        let item = &s[s.find("\"AMSLAltAboveTerrain\"").unwrap()..s.find("\"SimpleItem\"").unwrap()];
+        let keys: Vec<&str> = item
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix('"'))
+            .filter_map(|l| l.split_once("\":").map(|(k, _)| k))
+            .collect();
+        let mut sorted = keys.clone();
+        sorted.sort_unstable();
+        assert_eq!(keys, sorted);
+        assert_eq!(keys.last(), Some(&"type"));
     }
 }
