@@ -238,6 +238,34 @@ fn do_jump_targets_follow_each_files_numbering() {
     assert_eq!(v["mission"]["items"][2]["params"][0], 2.0);
 }
 
+/// KML as an XML parser reads it: the `kml:` prefix is the KML namespace, CDATA is
+/// text (even when it looks like a closing tag), comments and other namespaces'
+/// elements are not read. Expected values are the fixture's, by hand.
+#[test]
+fn kml_with_prefix_cdata_and_comments_reads_as_xml() {
+    let m = formats::read_mission(&fixture("prefixed_cdata_comments.kml")).unwrap();
+    // The commented-out Data says ardupilot; the CDATA one says px4.
+    assert_eq!(m.firmware, Firmware::Px4);
+    assert_eq!(m.vehicle_type, 2);
+    assert_eq!(m.cruise_speed_m_s, 12.5);
+    // The commented-out home at 0,0 comes later and must not replace this one.
+    assert_home(m.home, Some(Home::new(46.85, -121.76, 1600.0)));
+    assert_items(
+        &m.items,
+        &[
+            item(
+                22,
+                frame::GLOBAL_RELATIVE_ALT_INT,
+                [15.0, 0.0, 0.0, NAN],
+                468_510_000,
+                -1_217_600_000,
+                50.0,
+            ),
+            item(178, frame::MISSION, [1.0, 12.5, -1.0, 0.0], 0, 0, 0.0),
+        ],
+    );
+}
+
 #[test]
 fn waypoints_firmware_is_the_callers_choice() {
     let m =

@@ -61,6 +61,14 @@ fn skeleton_tif_is_the_zhang_suen_skeleton_of_free_tif() {
     for k in ["branch_point", "end_point", "segment"] {
         assert!(kinds.contains(k), "{k} missing");
     }
+    // RFC 7946 order, longitude first: the Rainier DEM spans 122 to 121 W and 46 to 47 N, so
+    // every position must lie in that square with longitude first.
+    for f in gj["features"].as_array().unwrap() {
+        let c = &f["geometry"]["coordinates"];
+        let first = if c[0].is_array() { &c[0] } else { c };
+        let (lon, lat) = (first[0].as_f64().unwrap(), first[1].as_f64().unwrap());
+        assert!((-122.01..-120.99).contains(&lon) && (45.99..47.01).contains(&lat), "{c}");
+    }
 }
 
 #[test]

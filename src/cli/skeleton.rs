@@ -8,6 +8,8 @@ use gdal::DriverManager;
 use gdal::spatial_ref::SpatialRef;
 
 use crate::error::{CliResult, Exit, Failure, OrExit};
+use crate::formats::GeoPosition;
+use crate::formats::geojson::{self, Feature, FeatureCollection, Geometry};
 use crate::plan::free::FreeMask;
 use crate::plan::graph::{NodeKind, SkeletonGraph};
 use crate::plan::skeletonize;
@@ -62,7 +64,7 @@ pub fn run(a: SkeletonArgs) -> CliResult {
         &frame,
     )?;
     let graph = SkeletonGraph::build(&sk.mask, &sk.skeleton, &[]);
-    let gj = graph_geojson(&graph, &sk.mask, &frame).or_exit(Exit::BadInput)?;
+    let gj = graph_geojson(&graph, &sk.mask, &frame)?;
     crate::io_util::write_atomic(&a.out_dir.join("graph.geojson"), gj.as_bytes())
         .map_err(|e| Failure::msg(Exit::BadInput, format!("graph.geojson: {e}")))?;
     let skel_px = sk.skeleton.iter().filter(|&&v| v == 1).count();
@@ -120,15 +122,42 @@ fn write_byte_tif(path: &Path, mask: &FreeMask, data: &[u8], frame: &LocalFrame)
     Ok(())
 }
 
-/// Junctions, end points and segments as a GeoJSON FeatureCollection in WGS84.
+/// Properties of the graph's features: a node (`kind` says which) or a segment.
+#[derive(serde::Serialize)]
+#[serde(untagged)]
+enum GraphProps {
+    Node {
+        kind: &'static str,
+        node: usize,
+        pixels: usize,
+    },
+    Segment {
+        kind: &'static str,
+        segment: usize,
+        a: usize,
+        b: usize,
+        length_m: f64,
+    },
+}
+
+fn on_map(w: &crate::coords::Wgs84) -> GeoPosition {
+    GeoPosition {
+        at: *w,
+        alt_m: None,
+    }
+}
+
+/// Junctions, end points and segments as a GeoJSON FeatureCollection in WGS84,
+/// through the formats module's GeoJSON types.
 fn graph_geojson(
     g: &SkeletonGraph,
     mask: &FreeMask,
     frame: &LocalFrame,
-) -> Result<String, crate::terrain::TerrainError> {
+) -> Result<String, Failure> {
+    let fail = |e: &dyn std::fmt::Display| Failure::msg(Exit::BadInput, format!("graph.geojson: {e}"));
     let mut features = Vec::new();
     let node_xy: Vec<(f64, f64)> = g.nodes.iter().map(|n| (n.pos_m[0], n.pos_m[1])).collect();
-    let node_ll = frame.to_wgs84_many(&node_xy)?;
+    let node_ll = frame.to_wgs84_many(&node_xy).map_err(|e| fail(&e))?;
     for (i, (n, ll)) in g.nodes.iter().zip(&node_ll).enumerate() {
         let kind = match n.kind {
             NodeKind::Junction => "branch_point",
@@ -136,24 +165,36 @@ fn graph_geojson(
             NodeKind::Defined => "defined_point",
             NodeKind::Mid => "mid_point",
         };
-        features.push(serde_json::json!({
-            "type": "Feature",
-            "properties": {"kind": kind, "node": i, "pixels": n.pixels.len()},
-            "geometry": {"type": "Point", "coordinates": [ll.lon_deg, ll.lat_deg]},
-        }));
+        features.push(Feature {
+            geometry: Some(Geometry::Point {
+                coordinates: on_map(ll),
+            }),
+            properties: GraphProps::Node {
+                kind,
+                node: i,
+                pixels: n.pixels.len(),
+            },
+        });
     }
     for (i, s) in g.segments.iter().enumerate() {
         let xy: Vec<(f64, f64)> = s.pixels.iter().map(|&(c, r)| mask.centre_m(c, r)).collect();
-        let ll = frame.to_wgs84_many(&xy)?;
-        let coords: Vec<[f64; 2]> = ll.iter().map(|w| [w.lon_deg, w.lat_deg]).collect();
-        features.push(serde_json::json!({
-            "type": "Feature",
-            "properties": {"kind": "segment", "segment": i, "a": s.a, "b": s.b, "length_m": s.length_m},
-            "geometry": {"type": "LineString", "coordinates": coords},
-        }));
+        let ll = frame.to_wgs84_many(&xy).map_err(|e| fail(&e))?;
+        features.push(Feature {
+            geometry: Some(Geometry::LineString {
+                coordinates: ll.iter().map(on_map).collect(),
+            }),
+            properties: GraphProps::Segment {
+                kind: "segment",
+                segment: i,
+                a: s.a,
+                b: s.b,
+                length_m: s.length_m,
+            },
+        });
     }
-    let fc = serde_json::json!({"type": "FeatureCollection", "features": features});
-    let mut s = serde_json::to_string(&fc).expect("plain data serializes");
-    s.push('\n');
-    Ok(s)
+    let fc: FeatureCollection<GraphProps> = FeatureCollection {
+        mavplan: None,
+        features,
+    };
+    geojson::to_text(&fc).map_err(|e| fail(&e))
 }

@@ -2,7 +2,8 @@
 //! path as a LineString with altitudes AMSL, the home as a Point, and every mission
 //! item as a Feature whose properties carry the item as the vehicle holds it.
 //!
-//! RFC 7946 positions are `[longitude, latitude, altitude]`, in that order.
+//! RFC 7946 positions are `[longitude, latitude, altitude]`, in that order; they are
+//! written through [`GeoPosition`](super::GeoPosition), which decides that order.
 //!
 //! - Path: the planner's dense route when given, else the positional items whose
 //!   altitude can be made AMSL without terrain (AMSL as is; relative above the home).
@@ -13,46 +14,139 @@
 //!   NaN), `autocontinue`; non-global items have a null geometry and raw `x`/`y`.
 //! - The collection's foreign member `"mavplan"` holds firmware, vehicle type and
 //!   speeds, so reading what we write gives the same mission back.
+//!
+//! The GeoJSON object types ([`FeatureCollection`], [`Feature`], [`Geometry`]) are
+//! shared with the skeleton export (`mavplan skeleton`), so there is one writer.
 
-use serde_json::{Map, Value, json};
+use serde::Serialize;
+use serde_json::{Map, Value};
 
 use super::{
-    BadField, ContentError, ItemFields, e7_deg, f32_for_text, file_frame, firmware_from_name,
-    firmware_name, is_global, item_alt_amsl_m, item_from_fields, model_frame, wire_seq,
+    BadField, ContentError, GeoPosition, ItemFields, f32_for_text, file_frame,
+    firmware_from_name, firmware_name, is_global, item_alt_amsl_m, item_from_fields,
+    model_frame, wire_seq,
 };
 use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem};
 
-fn alt_frame_name(f: Option<AltFrame>) -> Value {
-    match f {
-        Some(AltFrame::Amsl) => json!("amsl"),
-        Some(AltFrame::Relative) => json!("relative"),
-        Some(AltFrame::Terrain) => json!("terrain"),
-        None => Value::Null,
-    }
+/// A GeoJSON FeatureCollection (RFC 7946 section 3.3) whose features carry
+/// properties of type `P`, with an optional foreign member `"mavplan"` of type `M`.
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "type", rename = "FeatureCollection")]
+pub(crate) struct FeatureCollection<P, M = ()> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mavplan: Option<M>,
+    pub features: Vec<Feature<P>>,
 }
 
-fn num_or_null(x: f64) -> Value {
-    if x.is_finite() { json!(x) } else { Value::Null }
+/// A GeoJSON Feature (RFC 7946 section 3.2); a feature without a place has a `null`
+/// geometry.
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "type", rename = "Feature")]
+pub(crate) struct Feature<P> {
+    pub geometry: Option<Geometry>,
+    pub properties: P,
 }
 
-/// The path the vehicle flies, `(lat_deg, lon_deg, alt_amsl_m)`: the route if given,
-/// else the items whose AMSL altitude is known.
+/// The GeoJSON geometries mavplan writes (RFC 7946 section 3.1).
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "type")]
+pub(crate) enum Geometry {
+    Point { coordinates: GeoPosition },
+    LineString { coordinates: Vec<GeoPosition> },
+}
+
+/// GeoJSON text of a collection, pretty-printed and ending in a newline.
+pub(crate) fn to_text<P: Serialize, M: Serialize>(
+    fc: &FeatureCollection<P, M>,
+) -> Result<String, ContentError> {
+    let mut s = serde_json::to_string_pretty(fc)
+        .map_err(|e| ContentError::new("(document)", e.to_string()))?;
+    s.push('\n');
+    Ok(s)
+}
+
+/// The collection's `"mavplan"` member: what a mission is beyond its items.
+#[derive(Debug, Clone, Serialize)]
+struct MissionMeta {
+    firmware: &'static str,
+    vehicle_type: u8,
+    cruise_speed_m_s: f64,
+    hover_speed_m_s: f64,
+}
+
+/// The properties of a mission's features; `role` says which feature it is.
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "role", rename_all = "lowercase")]
+enum MissionProps {
+    Path {
+        altitude_reference: &'static str,
+    },
+    Home {
+        alt_amsl_m: f64,
+    },
+    Waypoint(ItemProps),
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct ItemProps {
+    seq: usize,
+    command: u16,
+    frame: u8,
+    /// In the item's frame; `null` for NaN.
+    altitude_m: Option<f64>,
+    alt_frame: Option<&'static str>,
+    alt_amsl_m: Option<f64>,
+    /// param1..param4; `null` for NaN.
+    params: [Option<f64>; 4],
+    autocontinue: bool,
+    /// Raw x/y of a non-global item (which has no geometry).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    x: Option<i32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    y: Option<i32>,
+}
+
+fn alt_frame_name(f: Option<AltFrame>) -> Option<&'static str> {
+    f.map(|f| match f {
+        AltFrame::Amsl => "amsl",
+        AltFrame::Relative => "relative",
+        AltFrame::Terrain => "terrain",
+    })
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// The path the vehicle flies, with altitudes AMSL: the route if given (as
+/// `(lat_deg, lon_deg, alt_amsl_m)`), else the items whose AMSL altitude is known.
 pub(crate) fn path_points(
     mission: &Mission,
     route_amsl: Option<&[(f64, f64, f64)]>,
-) -> Vec<(f64, f64, f64)> {
+) -> Result<Vec<GeoPosition>, ContentError> {
     match route_amsl {
-        Some(r) => r.to_vec(),
-        None => mission
+        Some(r) => r
+            .iter()
+            .enumerate()
+            .map(|(k, &(lat, lon, alt))| {
+                GeoPosition::new(lat, lon, Some(alt)).map_err(|m| {
+                    ContentError::new(
+                        format!("route[{k}]"),
+                        format!("not a valid position ({lat}, {lon}, {alt} m): {m}"),
+                    )
+                })
+            })
+            .collect(),
+        None => Ok(mission
             .items
             .iter()
             // A NaN altitude is refused by the item writers with its item number.
             .filter(|it| it.is_positional() && it.alt_m.is_finite())
             .filter_map(|it| {
                 item_alt_amsl_m(it, mission.home.as_ref())
-                    .map(|a| (e7_deg(it.lat_e7), e7_deg(it.lon_e7), a))
+                    .map(|a| GeoPosition::from_e7(it.lat_e7, it.lon_e7, Some(a)))
             })
-            .collect(),
+            .collect()),
     }
 }
 
@@ -62,93 +156,65 @@ pub fn write_geojson(
     mission: &Mission,
     route_amsl: Option<&[(f64, f64, f64)]>,
 ) -> Result<String, ContentError> {
-    let mut features = Vec::new();
-    let path = path_points(mission, route_amsl);
-    for (k, &(lat, lon, alt)) in path.iter().enumerate() {
-        if super::check_lat_lon(lat, lon).is_err() || !alt.is_finite() {
-            return Err(ContentError::new(
-                format!("route[{k}]"),
-                format!("not a valid position ({lat}, {lon}, {alt} m)"),
-            ));
-        }
-    }
-    let coords: Vec<Value> = path
-        .iter()
-        .map(|&(lat, lon, alt)| json!([lon, lat, alt]))
-        .collect();
-    features.push(json!({
-        "type": "Feature",
-        "geometry": {"type": "LineString", "coordinates": coords},
-        "properties": {"role": "path", "altitude_reference": "amsl"},
-    }));
+    let mut features = vec![Feature {
+        geometry: Some(Geometry::LineString {
+            coordinates: path_points(mission, route_amsl)?,
+        }),
+        properties: MissionProps::Path {
+            altitude_reference: "amsl",
+        },
+    }];
     if let Some(h) = mission.home {
-        features.push(json!({
-            "type": "Feature",
-            "geometry": {"type": "Point", "coordinates": [e7_deg(h.lon_e7), e7_deg(h.lat_e7), h.alt_amsl_m]},
-            "properties": {"role": "home", "alt_amsl_m": h.alt_amsl_m},
-        }));
+        features.push(Feature {
+            geometry: Some(Geometry::Point {
+                coordinates: GeoPosition::from_e7(h.lat_e7, h.lon_e7, Some(h.alt_amsl_m)),
+            }),
+            properties: MissionProps::Home {
+                alt_amsl_m: h.alt_amsl_m,
+            },
+        });
     }
     for (i, it) in mission.items.iter().enumerate() {
-        let alt = f32_for_text(it.alt_m);
         let amsl = item_alt_amsl_m(it, mission.home.as_ref()).map(|a| {
             // Keep the AMSL sum as short as the inputs (584.09 + 40 = 624.09).
             let s = format!("{a:.6}");
             s.parse::<f64>().unwrap_or(a)
         });
-        let mut props = Map::new();
-        props.insert("role".into(), json!("waypoint"));
-        props.insert("seq".into(), json!(wire_seq(mission, i)));
-        props.insert("command".into(), json!(it.command));
-        props.insert("frame".into(), json!(file_frame(it.frame)));
-        props.insert("altitude_m".into(), num_or_null(alt));
-        props.insert("alt_frame".into(), alt_frame_name(it.alt_frame()));
-        props.insert("alt_amsl_m".into(), amsl.map_or(Value::Null, |a| json!(a)));
-        props.insert(
-            "params".into(),
-            Value::Array(
-                it.params
-                    .iter()
-                    .map(|p| num_or_null(f32_for_text(*p)))
-                    .collect(),
-            ),
-        );
-        props.insert("autocontinue".into(), json!(it.autocontinue));
-        let geometry = if is_global(it.frame) {
-            if !it.alt_m.is_finite() {
-                return Err(ContentError::new(
-                    format!("mission item {i}"),
-                    "altitude is not a number",
-                ));
-            }
-            match amsl {
-                Some(a) => {
-                    json!({"type": "Point", "coordinates": [e7_deg(it.lon_e7), e7_deg(it.lat_e7), a]})
-                }
-                None => {
-                    json!({"type": "Point", "coordinates": [e7_deg(it.lon_e7), e7_deg(it.lat_e7)]})
-                }
-            }
-        } else {
-            props.insert("x".into(), json!(it.lat_e7));
-            props.insert("y".into(), json!(it.lon_e7));
-            Value::Null
-        };
-        features.push(json!({"type": "Feature", "geometry": geometry, "properties": props}));
+        let global = is_global(it.frame);
+        if global && !it.alt_m.is_finite() {
+            return Err(ContentError::new(
+                format!("mission item {i}"),
+                "altitude is not a number",
+            ));
+        }
+        let p = |k: usize| finite(f32_for_text(it.params[k]));
+        features.push(Feature {
+            geometry: global.then(|| Geometry::Point {
+                coordinates: GeoPosition::from_e7(it.lat_e7, it.lon_e7, amsl),
+            }),
+            properties: MissionProps::Waypoint(ItemProps {
+                seq: wire_seq(mission, i),
+                command: it.command,
+                frame: file_frame(it.frame),
+                altitude_m: finite(f32_for_text(it.alt_m)),
+                alt_frame: alt_frame_name(it.alt_frame()),
+                alt_amsl_m: amsl,
+                params: [p(0), p(1), p(2), p(3)],
+                autocontinue: it.autocontinue,
+                x: (!global).then_some(it.lat_e7),
+                y: (!global).then_some(it.lon_e7),
+            }),
+        });
     }
-    let doc = json!({
-        "type": "FeatureCollection",
-        "mavplan": {
-            "firmware": firmware_name(mission.firmware),
-            "vehicle_type": mission.vehicle_type,
-            "cruise_speed_m_s": mission.cruise_speed_m_s,
-            "hover_speed_m_s": mission.hover_speed_m_s,
-        },
-        "features": features,
-    });
-    let mut s = serde_json::to_string_pretty(&doc)
-        .map_err(|e| ContentError::new("(document)", e.to_string()))?;
-    s.push('\n');
-    Ok(s)
+    to_text(&FeatureCollection {
+        mavplan: Some(MissionMeta {
+            firmware: firmware_name(mission.firmware),
+            vehicle_type: mission.vehicle_type,
+            cruise_speed_m_s: mission.cruise_speed_m_s,
+            hover_speed_m_s: mission.hover_speed_m_s,
+        }),
+        features,
+    })
 }
 
 /// Read back the mission items and home of a GeoJSON file as [`write_geojson`] writes
@@ -218,34 +284,32 @@ pub fn read_geojson(text: &str, default_firmware: Firmware) -> Result<Mission, C
     Ok(mission)
 }
 
-fn point_coords(f: &Value, place: &str) -> Result<Vec<f64>, ContentError> {
+/// The position of a Point feature, longitude first as RFC 7946 orders it.
+fn point_position(f: &Value, place: &str) -> Result<GeoPosition, ContentError> {
     let g = f.get("geometry");
     let c = g
         .filter(|g| g.get("type").and_then(Value::as_str) == Some("Point"))
         .and_then(|g| g.get("coordinates"))
         .and_then(Value::as_array)
         .ok_or_else(|| ContentError::new(format!("{place}.geometry"), "expected a Point"))?;
-    let nums: Option<Vec<f64>> = c.iter().map(Value::as_f64).collect();
-    match nums {
-        Some(v) if v.len() == 2 || v.len() == 3 => Ok(v),
-        _ => Err(ContentError::new(
-            format!("{place}.geometry.coordinates"),
-            "expected [longitude, latitude] or [longitude, latitude, altitude]",
-        )),
-    }
+    let cplace = format!("{place}.geometry.coordinates");
+    let nums: Vec<f64> = c
+        .iter()
+        .map(Value::as_f64)
+        .collect::<Option<_>>()
+        .ok_or_else(|| ContentError::new(&cplace, "expected numbers"))?;
+    GeoPosition::from_lon_lat_alt(&nums).map_err(|m| ContentError::new(cplace, m))
 }
 
 fn read_home(f: &Value, place: &str) -> Result<Home, ContentError> {
-    let c = point_coords(f, place)?;
-    let alt = c.get(2).copied().ok_or_else(|| {
+    let p = point_position(f, place)?;
+    let alt = p.alt_m.ok_or_else(|| {
         ContentError::new(
             format!("{place}.geometry.coordinates"),
             "home needs an altitude AMSL",
         )
     })?;
-    super::check_lat_lon(c[1], c[0])
-        .map_err(|m| ContentError::new(format!("{place}.geometry.coordinates"), m))?;
-    Ok(Home::new(c[1], c[0], alt))
+    Ok(Home::new(p.at.lat_deg, p.at.lon_deg, alt))
 }
 
 fn read_item(
@@ -294,8 +358,8 @@ fn read_item(
         .and_then(Value::as_bool)
         .unwrap_or(true);
     let (x, y) = if is_global(frame_model) {
-        let c = point_coords(f, place)?;
-        (c[1], c[0])
+        let p = point_position(f, place)?;
+        (p.at.lat_deg, p.at.lon_deg)
     } else {
         let g = |key: &str| p.get(key).and_then(Value::as_f64).unwrap_or(0.0);
         (g("x"), g("y"))
@@ -319,6 +383,7 @@ fn read_item(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::json;
 
     #[test]
     fn path_is_lon_lat_amsl_and_skips_terrain_items() {

@@ -1,41 +1,47 @@
 //! KML 2.2 for Google Earth: the flight path as a LineString with
 //! `<altitudeMode>absolute</altitudeMode>` (metres AMSL), a Placemark for the home and
-//! one per mission item, coordinates `lon,lat,alt` as KML orders them.
+//! one per mission item, coordinates `lon,lat,alt` as KML orders them (written and
+//! read through [`GeoPosition`](super::GeoPosition), which decides that order).
 //!
 //! Terrain-frame items are drawn `relativeToGround` (KML's own "above the terrain"),
 //! relative items without a home are clamped to the ground; both stay out of the
 //! AMSL path. Every item Placemark carries the item in `<ExtendedData>` so that
-//! [`read_kml`] can read back what [`write_kml`] wrote. KML from other tools (without
-//! that data) is refused with a message saying so: a general KML reader would need a
-//! real XML parser and a guess at what each placemark means.
+//! [`read_kml`] can read back what [`write_kml`] wrote.
+//!
+//! The reader is an XML parser (quick-xml) with namespaces: elements count when they
+//! are in the KML 2.2 namespace (or Google's older ones, or in no namespace at all),
+//! whatever prefix names it (`<kml:Placemark>`); elements of other namespaces
+//! (`gx:`, `atom:`) are skipped with everything inside them. Comments, CDATA and
+//! character references are read as XML defines them. KML from other tools (without
+//! mavplan's data) is refused with a message saying so: what each placemark means
+//! would be a guess.
 
 use std::fmt::Write as _;
 
+use quick_xml::NsReader;
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::name::ResolveResult;
+
 use super::{
-    ContentError, ItemFields, e7_deg, f32_for_text, file_frame, firmware_from_name, firmware_name,
-    is_global, item_alt_amsl_m, item_from_fields, model_frame, wire_seq,
+    ContentError, GeoPosition, ItemFields, f32_for_text, file_frame, firmware_from_name,
+    firmware_name, is_global, item_alt_amsl_m, item_from_fields, model_frame, wire_seq,
 };
 use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem};
 
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
+/// The namespace of KML 2.2 (OGC 07-147r2); Google Earth also wrote 2.0 and 2.1 under
+/// its own.
+const KML_NAMESPACE: &[u8] = b"http://www.opengis.net/kml/2.2";
+const GOOGLE_KML_NAMESPACE_PREFIX: &[u8] = b"http://earth.google.com/kml/";
 
-fn unescape(s: &str) -> String {
-    s.replace("&lt;", "<")
-        .replace("&gt;", ">")
-        .replace("&quot;", "\"")
-        .replace("&apos;", "'")
-        .replace("&amp;", "&")
+fn escape(s: &str) -> std::borrow::Cow<'_, str> {
+    quick_xml::escape::escape(s)
 }
 
 fn data(out: &mut String, name: &str, value: impl std::fmt::Display) {
     let _ = writeln!(
         out,
-        "        <Data name=\"{name}\"><value>{}</value></Data>",
+        "        <Data name=\"{}\"><value>{}</value></Data>",
+        escape(name),
         escape(&value.to_string())
     );
 }
@@ -48,13 +54,19 @@ fn opt_num(x: f64) -> String {
     }
 }
 
+/// `lon,lat[,alt]` as `<coordinates>` holds one position.
+fn coordinates(p: &GeoPosition) -> String {
+    let nums: Vec<String> = p.lon_lat_alt().iter().map(f64::to_string).collect();
+    nums.join(",")
+}
+
 /// Render a mission as KML. `route_amsl` is the planner's dense route as
 /// `(lat_deg, lon_deg, alt_amsl_m)`; without it the path joins the items.
 pub fn write_kml(
     mission: &Mission,
     route_amsl: Option<&[(f64, f64, f64)]>,
 ) -> Result<String, ContentError> {
-    let path = super::geojson::path_points(mission, route_amsl);
+    let path = super::geojson::path_points(mission, route_amsl)?;
     let mut out = String::new();
     out.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
     out.push_str("<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n");
@@ -66,14 +78,8 @@ pub fn write_kml(
     out.push_str("  </ExtendedData>\n");
     out.push_str("  <Placemark>\n    <name>Flight path</name>\n    <LineString>\n");
     out.push_str("      <altitudeMode>absolute</altitudeMode>\n      <coordinates>\n");
-    for (k, &(lat, lon, alt)) in path.iter().enumerate() {
-        if super::check_lat_lon(lat, lon).is_err() || !alt.is_finite() {
-            return Err(ContentError::new(
-                format!("route[{k}]"),
-                format!("not a valid position ({lat}, {lon}, {alt} m)"),
-            ));
-        }
-        let _ = writeln!(out, "        {lon},{lat},{alt}");
+    for p in &path {
+        let _ = writeln!(out, "        {}", coordinates(p));
     }
     out.push_str("      </coordinates>\n    </LineString>\n  </Placemark>\n");
     if let Some(h) = mission.home {
@@ -82,10 +88,12 @@ pub fn write_kml(
         out.push_str("    </ExtendedData>\n");
         let _ = writeln!(
             out,
-            "    <Point><altitudeMode>absolute</altitudeMode><coordinates>{},{},{}</coordinates></Point>",
-            e7_deg(h.lon_e7),
-            e7_deg(h.lat_e7),
-            h.alt_amsl_m
+            "    <Point><altitudeMode>absolute</altitudeMode><coordinates>{}</coordinates></Point>",
+            coordinates(&GeoPosition::from_e7(
+                h.lat_e7,
+                h.lon_e7,
+                Some(h.alt_amsl_m)
+            ))
         );
         out.push_str("  </Placemark>\n");
     }
@@ -129,10 +137,8 @@ pub fn write_kml(
             };
             let _ = writeln!(
                 out,
-                "    <Point><altitudeMode>{mode}</altitudeMode><coordinates>{},{},{}</coordinates></Point>",
-                e7_deg(it.lon_e7),
-                e7_deg(it.lat_e7),
-                alt
+                "    <Point><altitudeMode>{mode}</altitudeMode><coordinates>{}</coordinates></Point>",
+                coordinates(&GeoPosition::from_e7(it.lat_e7, it.lon_e7, Some(alt)))
             );
         }
         out.push_str("  </Placemark>\n");
@@ -141,52 +147,216 @@ pub fn write_kml(
     Ok(out)
 }
 
-/// The text between `<tag>` and `</tag>` starting the search at `from`; returns the
-/// content and the offset after the closing tag.
-fn between<'a>(
-    s: &'a str,
-    open: &str,
-    close: &str,
-    from: usize,
-) -> Option<(&'a str, usize, usize)> {
-    let start = s[from..].find(open)? + from;
-    let body = start + open.len();
-    let end = s[body..].find(close)? + body;
-    Some((&s[body..end], start, end + close.len()))
+// ---- reading ------------------------------------------------------------------------
+
+/// A KML element as read: its local name (prefix dropped once the namespace is
+/// known to be KML's), unprefixed attributes, text (character data, CDATA and
+/// references, in order) and KML child elements.
+#[derive(Debug, Default)]
+struct Element {
+    name: String,
+    attrs: Vec<(String, String)>,
+    text: String,
+    children: Vec<Element>,
+    line: usize,
 }
 
-/// `<Data name="k"><value>v</value></Data>` pairs in a block.
-fn data_pairs(block: &str) -> Vec<(String, String)> {
-    let mut out = Vec::new();
-    let mut from = 0;
-    while let Some((attrs_and_body, _, next)) = between(block, "<Data ", "</Data>", from) {
-        from = next;
-        let name = attrs_and_body
-            .split_once("name=\"")
-            .and_then(|(_, r)| r.split_once('"'))
-            .map(|(n, _)| n.to_string());
-        let value =
-            between(attrs_and_body, "<value>", "</value>", 0).map(|(v, _, _)| unescape(v.trim()));
-        if let (Some(n), Some(v)) = (name, value) {
-            out.push((n, v));
+impl Element {
+    fn child(&self, name: &str) -> Option<&Element> {
+        self.children.iter().find(|c| c.name == name)
+    }
+
+    fn attr(&self, name: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// Every descendant called `name`, in document order.
+    fn descendants<'a>(&'a self, name: &str, out: &mut Vec<&'a Element>) {
+        for c in &self.children {
+            if c.name == name {
+                out.push(c);
+            }
+            c.descendants(name, out);
         }
     }
-    out
+
+    /// `<Data name="k"><value>v</value></Data>` pairs of this element's
+    /// `<ExtendedData>`.
+    fn data_pairs(&self) -> Vec<(&str, &str)> {
+        let Some(ext) = self.child("ExtendedData") else {
+            return Vec::new();
+        };
+        ext.children
+            .iter()
+            .filter(|d| d.name == "Data")
+            .filter_map(|d| Some((d.attr("name")?, d.child("value")?.text.trim())))
+            .collect()
+    }
+}
+
+fn is_kml(ns: &ResolveResult) -> bool {
+    match ns {
+        // No namespace declared at all: plain `<kml>` as some tools write it.
+        ResolveResult::Unbound => true,
+        ResolveResult::Bound(n) => {
+            n.as_ref() == KML_NAMESPACE || n.as_ref().starts_with(GOOGLE_KML_NAMESPACE_PREFIX)
+        }
+        ResolveResult::Unknown(_) => false,
+    }
+}
+
+/// Line numbers of byte offsets, counted forward as the reader moves on.
+struct Lines<'a> {
+    text: &'a str,
+    pos: usize,
+    line: usize,
+}
+
+impl Lines<'_> {
+    fn at(&mut self, pos: usize) -> usize {
+        let pos = pos.min(self.text.len());
+        if pos >= self.pos {
+            self.line += self.text.as_bytes()[self.pos..pos]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count();
+            self.pos = pos;
+        }
+        self.line
+    }
+}
+
+fn element(start: &BytesStart, line: usize) -> Result<Element, String> {
+    let name = String::from_utf8_lossy(start.local_name().as_ref()).into_owned();
+    let mut attrs = Vec::new();
+    for a in start.attributes() {
+        let a = a.map_err(|e| e.to_string())?;
+        // Prefixed attributes (xmlns:*, xsi:*) are not KML's.
+        if a.key.prefix().is_some() {
+            continue;
+        }
+        let value = a
+            .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+            .map_err(|e| e.to_string())?;
+        attrs.push((
+            String::from_utf8_lossy(a.key.local_name().as_ref()).into_owned(),
+            value.into_owned(),
+        ));
+    }
+    Ok(Element {
+        name,
+        attrs,
+        line,
+        ..Element::default()
+    })
+}
+
+/// Parse XML into its KML elements under a nameless root.
+fn parse_kml_tree(text: &str) -> Result<Element, ContentError> {
+    let mut reader = NsReader::from_str(text);
+    let mut lines = Lines {
+        text,
+        pos: 0,
+        line: 1,
+    };
+    let mut stack = vec![Element::default()];
+    // Depth inside an element of another namespace, whose content is skipped.
+    let mut foreign = 0usize;
+    loop {
+        let start_pos = reader.buffer_position() as usize;
+        let (ns, event) = match reader.read_resolved_event() {
+            Ok((ns, ev)) => (is_kml(&ns), ev),
+            Err(e) => {
+                let line = lines.at(reader.error_position() as usize);
+                return Err(ContentError::new(
+                    format!("line {line}"),
+                    format!("not well-formed XML ({e})"),
+                ));
+            }
+        };
+        let line = lines.at(start_pos);
+        let bad = |m: String| ContentError::new(format!("line {line}"), m);
+        let top = stack.len() - 1;
+        match event {
+            Event::Start(s) => {
+                if foreign > 0 || !ns {
+                    foreign += 1;
+                } else {
+                    stack.push(element(&s, line).map_err(bad)?);
+                }
+            }
+            Event::Empty(s) => {
+                if foreign == 0 && ns {
+                    let el = element(&s, line).map_err(bad)?;
+                    stack[top].children.push(el);
+                }
+            }
+            Event::End(_) => {
+                if foreign > 0 {
+                    foreign -= 1;
+                } else if let Some(el) = stack.pop().filter(|_| top > 0) {
+                    stack[top - 1].children.push(el);
+                } else {
+                    return Err(bad("a closing tag without its opening tag".into()));
+                }
+            }
+            Event::Text(t) if foreign == 0 => {
+                stack[top]
+                    .text
+                    .push_str(&t.xml10_content().map_err(|e| bad(e.to_string()))?);
+            }
+            Event::CData(t) if foreign == 0 => {
+                stack[top]
+                    .text
+                    .push_str(&t.xml10_content().map_err(|e| bad(e.to_string()))?);
+            }
+            Event::GeneralRef(r) if foreign == 0 => {
+                let ch = if r.is_char_ref() {
+                    r.resolve_char_ref()
+                        .map_err(|e| bad(e.to_string()))?
+                        .map(String::from)
+                } else {
+                    let name = r.decode().map_err(|e| bad(e.to_string()))?;
+                    quick_xml::escape::resolve_predefined_entity(&name).map(String::from)
+                };
+                let ch = ch.ok_or_else(|| {
+                    bad(format!(
+                        "unknown entity &{};",
+                        String::from_utf8_lossy(r.as_ref())
+                    ))
+                })?;
+                stack[top].text.push_str(&ch);
+            }
+            Event::Eof => break,
+            // Comments, processing instructions, the declaration, a DOCTYPE, and
+            // text inside foreign elements.
+            _ => {}
+        }
+    }
+    if stack.len() > 1 {
+        let open = stack.last().map_or("", |e| e.name.as_str());
+        return Err(ContentError::new(
+            format!("line {}", lines.at(text.len())),
+            format!("the document ends inside <{open}> (is the file truncated?)"),
+        ));
+    }
+    Ok(stack.pop().unwrap_or_default())
 }
 
 /// Read back the home and items of a KML file as [`write_kml`] writes it (the
 /// `<ExtendedData>` of each Placemark); the path is a drawing and is ignored.
 pub fn read_kml(text: &str, default_firmware: Firmware) -> Result<Mission, ContentError> {
-    if !text.contains("<kml") {
-        return Err(ContentError::new(
-            "(document)",
-            "not a KML document (no <kml> element)",
-        ));
-    }
-    // Document-level data precedes the first Placemark.
-    let head_end = text.find("<Placemark").unwrap_or(text.len());
-    let head: Vec<(String, String)> = data_pairs(&text[..head_end]);
-    let hget = |k: &str| head.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str());
+    let root = parse_kml_tree(text)?;
+    let kml = root.child("kml").ok_or_else(|| {
+        ContentError::new("(document)", "not a KML document (no <kml> element)")
+    })?;
+    // Mission data sits on the Document (KML's container); Placemarks may be in
+    // Folders below it.
+    let head = kml.child("Document").map(Element::data_pairs).unwrap_or_default();
+    let hget = |k: &str| head.iter().find(|(n, _)| *n == k).map(|(_, v)| *v);
     let firmware = match hget("firmware") {
         Some(name) => firmware_from_name(name).ok_or_else(|| {
             ContentError::new(
@@ -206,31 +376,24 @@ pub fn read_kml(text: &str, default_firmware: Firmware) -> Result<Mission, Conte
     if let Some(v) = hget("hover_speed_m_s").and_then(|v| v.parse().ok()) {
         mission.hover_speed_m_s = v;
     }
+    let mut placemarks = Vec::new();
+    kml.descendants("Placemark", &mut placemarks);
     let mut items: Vec<(u64, MissionItem)> = Vec::new();
-    let mut from = 0;
-    let mut k = 0usize;
-    while let Some((block, start, next)) = between(text, "<Placemark", "</Placemark>", from) {
-        from = next;
-        let line = text[..start].lines().count() + 1;
-        let place = format!("Placemark {k} (line {line})");
-        k += 1;
-        let pairs = data_pairs(block);
-        let get = |key: &str| {
-            pairs
-                .iter()
-                .find(|(n, _)| n == key)
-                .map(|(_, v)| v.as_str())
-        };
-        let coords = between(block, "<coordinates>", "</coordinates>", 0).map(|(c, _, _)| c.trim());
+    for (k, pm) in placemarks.iter().enumerate() {
+        let place = format!("Placemark {k} (line {})", pm.line);
+        let pairs = pm.data_pairs();
+        let get = |key: &str| pairs.iter().find(|(n, _)| *n == key).map(|(_, v)| *v);
+        let coords = pm
+            .child("Point")
+            .and_then(|p| p.child("coordinates"))
+            .map(|c| c.text.trim());
         match get("role") {
             Some("home") => {
-                let c = parse_point(coords, &place)?;
-                let alt = c
-                    .get(2)
-                    .copied()
+                let p = parse_point(coords, &place)?;
+                let alt = p
+                    .alt_m
                     .ok_or_else(|| ContentError::new(&place, "home needs an altitude AMSL"))?;
-                super::check_lat_lon(c[1], c[0]).map_err(|m| ContentError::new(&place, m))?;
-                mission.home = Some(Home::new(c[1], c[0], alt));
+                mission.home = Some(Home::new(p.at.lat_deg, p.at.lon_deg, alt));
             }
             Some("waypoint") => items.push(read_item(&get, coords, &place)?),
             _ => {}
@@ -248,16 +411,18 @@ pub fn read_kml(text: &str, default_firmware: Firmware) -> Result<Mission, Conte
     Ok(mission)
 }
 
-fn parse_point(coords: Option<&str>, place: &str) -> Result<Vec<f64>, ContentError> {
-    let c = coords.ok_or_else(|| ContentError::new(place, "missing <coordinates>"))?;
-    let nums: Result<Vec<f64>, _> = c.split(',').map(|s| s.trim().parse::<f64>()).collect();
-    match nums {
-        Ok(v) if v.len() == 2 || v.len() == 3 => Ok(v),
-        _ => Err(ContentError::new(
-            place,
-            format!("<coordinates> \"{c}\" is not lon,lat[,alt]"),
-        )),
-    }
+/// One `lon,lat[,alt]` tuple of a Point's `<coordinates>`.
+fn parse_point(coords: Option<&str>, place: &str) -> Result<GeoPosition, ContentError> {
+    let c = coords.ok_or_else(|| ContentError::new(place, "missing <Point><coordinates>"))?;
+    let nums: Vec<f64> = c
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            ContentError::new(place, format!("<coordinates> \"{c}\" is not lon,lat[,alt]"))
+        })?;
+    GeoPosition::from_lon_lat_alt(&nums)
+        .map_err(|m| ContentError::new(place, format!("<coordinates> \"{c}\": {m}")))
 }
 
 fn read_item<'a>(
@@ -293,8 +458,8 @@ fn read_item<'a>(
     }
     let autocontinue = uint("autocontinue", 1.0)? == 1.0;
     let (x, y) = if is_global(frame_model) {
-        let c = parse_point(coords, place)?;
-        (c[1], c[0])
+        let p = parse_point(coords, place)?;
+        (p.at.lat_deg, p.at.lon_deg)
     } else {
         (num("x")?, num("y")?)
     };
@@ -347,5 +512,58 @@ mod tests {
         let e = read_kml("<kml><Document><Placemark><Point><coordinates>1,2,3</coordinates></Point></Placemark></Document></kml>", Firmware::Px4).unwrap_err();
         assert!(e.message.contains("only KML it wrote"), "{e}");
         assert!(read_kml("hello", Firmware::Px4).is_err());
+    }
+    /// A one-item mission in the default KML namespace, with `extra` inside the item's
+    /// Placemark.
+    fn one_item(value_of_firmware: &str, extra: &str) -> String {
+        format!(
+            r#"<kml xmlns="http://www.opengis.net/kml/2.2" xmlns:o="urn:example:other">
+<Document><ExtendedData><Data name="firmware"><value>{value_of_firmware}</value></Data></ExtendedData>
+<Placemark>{extra}<ExtendedData>
+<Data name="role"><value>waypoint</value></Data><Data name="seq"><value>0</value></Data>
+<Data name="command"><value>16</value></Data><Data name="frame"><value>0</value></Data>
+<Data name="altitude_m"><value>700</value></Data><Data name="param1"><value>0</value></Data>
+<Data name="param2"><value>0</value></Data><Data name="param3"><value>0</value></Data>
+<Data name="param4"><value>0</value></Data><Data name="autocontinue"><value>1</value></Data>
+</ExtendedData><Point><coordinates>8.5,47.25,700</coordinates></Point></Placemark>
+</Document></kml>"#
+        )
+    }
+
+    #[test]
+    fn references_are_resolved_as_xml_defines_them() {
+        // &#x70; is "p", &#52; is "4": the firmware reads as px4.
+        let m = read_kml(&one_item("&#x70;x&#52;", ""), Firmware::ArduPilot).unwrap();
+        assert_eq!(m.firmware, Firmware::Px4);
+        assert_eq!((m.items[0].lat_e7, m.items[0].lon_e7), (472_500_000, 85_000_000));
+        let e = read_kml(&one_item("&bogus;", ""), Firmware::Px4).unwrap_err();
+        assert!(e.message.contains("bogus"), "{e}");
+    }
+
+    #[test]
+    fn other_namespaces_are_skipped_with_their_content() {
+        // An element of another namespace, even one called Point, is not KML's.
+        let extra = "<o:Point><o:coordinates>0,0,0</o:coordinates></o:Point>";
+        let m = read_kml(&one_item("px4", extra), Firmware::ArduPilot).unwrap();
+        assert_eq!(m.items[0].lat_e7, 472_500_000);
+        let extra = "<o:Placemark><ExtendedData><Data name=\"role\"><value>home</value></Data></ExtendedData></o:Placemark>";
+        let m = read_kml(&one_item("px4", extra), Firmware::ArduPilot).unwrap();
+        assert_eq!(m.home, None);
+    }
+
+    #[test]
+    fn broken_xml_is_refused_with_its_line() {
+        let text = one_item("px4", "");
+        let cut = &text[..text.find("<Point>").unwrap()];
+        let e = read_kml(cut, Firmware::Px4).unwrap_err();
+        assert!(e.place.starts_with("line "), "{e}");
+        let e = read_kml(&text.replace("</Data><Data name=\"seq\">", "</Dta><Data name=\"seq\">"), Firmware::Px4)
+            .unwrap_err();
+        assert_eq!(e.place, "line 4", "{e}");
+    }
+
+    #[test]
+    fn writer_escapes_what_xml_needs() {
+        assert_eq!(escape("a<b & \"c\""), "a&lt;b &amp; &quot;c&quot;");
     }
 }

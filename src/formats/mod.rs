@@ -21,6 +21,7 @@
 
 use std::path::Path;
 
+use crate::coords::Wgs84;
 use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem, cmd, frame};
 
 pub mod geojson;
@@ -237,6 +238,68 @@ pub(crate) fn check_lat_lon(lat_deg: f64, lon_deg: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// A position as the geographic formats carry it: GeoJSON (RFC 7946 section 3.1.1)
+/// and KML (`<coordinates>`) both put longitude first, the reverse of how operators
+/// and the rest of mavplan write a position. [`GeoPosition::lon_lat_alt`] and
+/// [`GeoPosition::from_lon_lat_alt`] are the one place that order is decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GeoPosition {
+    pub at: Wgs84,
+    /// Metres; what they are above is the format's business (AMSL in our paths).
+    pub alt_m: Option<f64>,
+}
+
+impl GeoPosition {
+    /// A checked position: latitude within 90 degrees, longitude within 180, the
+    /// altitude (if any) a number.
+    pub fn new(lat_deg: f64, lon_deg: f64, alt_m: Option<f64>) -> Result<Self, String> {
+        check_lat_lon(lat_deg, lon_deg)?;
+        if let Some(a) = alt_m.filter(|a| !a.is_finite()) {
+            return Err(format!("altitude {a} is not a number"));
+        }
+        Ok(GeoPosition {
+            at: Wgs84 { lat_deg, lon_deg },
+            alt_m,
+        })
+    }
+
+    /// The model's 1e-7 degree integers, shown as their shortest decimals.
+    pub fn from_e7(lat_e7: i32, lon_e7: i32, alt_m: Option<f64>) -> Self {
+        GeoPosition {
+            at: Wgs84 {
+                lat_deg: e7_deg(lat_e7),
+                lon_deg: e7_deg(lon_e7),
+            },
+            alt_m,
+        }
+    }
+
+    /// `[longitude, latitude]` or `[longitude, latitude, altitude]`, as written.
+    pub fn lon_lat_alt(&self) -> Vec<f64> {
+        let mut v = vec![self.at.lon_deg, self.at.lat_deg];
+        v.extend(self.alt_m);
+        v
+    }
+
+    /// Numbers as a file holds them, longitude first, checked as [`GeoPosition::new`].
+    pub fn from_lon_lat_alt(nums: &[f64]) -> Result<Self, String> {
+        match *nums {
+            [lon, lat] => GeoPosition::new(lat, lon, None),
+            [lon, lat, alt] => GeoPosition::new(lat, lon, Some(alt)),
+            _ => Err(format!(
+                "expected longitude, latitude and an optional altitude, found {} numbers",
+                nums.len()
+            )),
+        }
+    }
+}
+
+impl serde::Serialize for GeoPosition {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.lon_lat_alt().serialize(s)
+    }
+}
+
 /// A raw x/y value (non-global frame) as the i32 MISSION_ITEM_INT carries.
 pub(crate) fn raw_int(v: f64, what: &str) -> Result<i32, String> {
     if !v.is_finite() || v.fract() != 0.0 || v < i32::MIN as f64 || v > i32::MAX as f64 {
@@ -414,6 +477,21 @@ mod tests {
         );
         assert!(check_lat_lon(f64::NAN, 0.0).is_err());
         assert!(check_lat_lon(-90.0, 180.0).is_ok());
+    }
+
+    #[test]
+    fn geo_positions_are_longitude_first() {
+        // RFC 7946 section 3.1.1: "longitude, latitude[, altitude]".
+        let p = GeoPosition::new(46.85, -121.76, Some(1600.0)).unwrap();
+        assert_eq!(p.lon_lat_alt(), vec![-121.76, 46.85, 1600.0]);
+        assert_eq!(serde_json::to_string(&p).unwrap(), "[-121.76,46.85,1600.0]");
+        let q = GeoPosition::from_lon_lat_alt(&[-121.76, 46.85]).unwrap();
+        assert_eq!((q.at.lat_deg, q.at.lon_deg, q.alt_m), (46.85, -121.76, None));
+        // Latitude-first numbers are caught when they cannot be a latitude.
+        let e = GeoPosition::from_lon_lat_alt(&[46.85, -121.76]).unwrap_err();
+        assert!(e.contains("latitude -121.76"), "{e}");
+        assert!(GeoPosition::from_lon_lat_alt(&[1.0]).is_err());
+        assert!(GeoPosition::new(1.0, 2.0, Some(f64::NAN)).is_err());
     }
 
     #[test]
