@@ -67,7 +67,10 @@ fn skeleton_tif_is_the_zhang_suen_skeleton_of_free_tif() {
         let c = &f["geometry"]["coordinates"];
         let first = if c[0].is_array() { &c[0] } else { c };
         let (lon, lat) = (first[0].as_f64().unwrap(), first[1].as_f64().unwrap());
-        assert!((-122.01..-120.99).contains(&lon) && (45.99..47.01).contains(&lat), "{c}");
+        assert!(
+            (-122.01..-120.99).contains(&lon) && (45.99..47.01).contains(&lat),
+            "{c}"
+        );
     }
 }
 

@@ -154,7 +154,8 @@ fn graph_geojson(
     mask: &FreeMask,
     frame: &LocalFrame,
 ) -> Result<String, Failure> {
-    let fail = |e: &dyn std::fmt::Display| Failure::msg(Exit::BadInput, format!("graph.geojson: {e}"));
+    let fail =
+        |e: &dyn std::fmt::Display| Failure::msg(Exit::BadInput, format!("graph.geojson: {e}"));
     let mut features = Vec::new();
     let node_xy: Vec<(f64, f64)> = g.nodes.iter().map(|n| (n.pos_m[0], n.pos_m[1])).collect();
     let node_ll = frame.to_wgs84_many(&node_xy).map_err(|e| fail(&e))?;

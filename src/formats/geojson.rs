@@ -3,7 +3,7 @@
 //! item as a Feature whose properties carry the item as the vehicle holds it.
 //!
 //! RFC 7946 positions are `[longitude, latitude, altitude]`, in that order; they are
-//! written through [`GeoPosition`](super::GeoPosition), which decides that order.
+//! written through the formats module's `GeoPosition`, which decides that order.
 //!
 //! - Path: the planner's dense route when given, else the positional items whose
 //!   altitude can be made AMSL without terrain (AMSL as is; relative above the home).
@@ -15,16 +15,15 @@
 //! - The collection's foreign member `"mavplan"` holds firmware, vehicle type and
 //!   speeds, so reading what we write gives the same mission back.
 //!
-//! The GeoJSON object types ([`FeatureCollection`], [`Feature`], [`Geometry`]) are
+//! The GeoJSON object types (`FeatureCollection`, `Feature`, `Geometry`) are
 //! shared with the skeleton export (`mavplan skeleton`), so there is one writer.
 
 use serde::Serialize;
 use serde_json::{Map, Value};
 
 use super::{
-    BadField, ContentError, GeoPosition, ItemFields, f32_for_text, file_frame,
-    firmware_from_name, firmware_name, is_global, item_alt_amsl_m, item_from_fields,
-    model_frame, wire_seq,
+    BadField, ContentError, GeoPosition, ItemFields, f32_for_text, file_frame, firmware_from_name,
+    firmware_name, is_global, item_alt_amsl_m, item_from_fields, model_frame, wire_seq,
 };
 use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem};
 
@@ -78,12 +77,8 @@ struct MissionMeta {
 #[derive(Debug, Clone, Serialize)]
 #[serde(tag = "role", rename_all = "lowercase")]
 enum MissionProps {
-    Path {
-        altitude_reference: &'static str,
-    },
-    Home {
-        alt_amsl_m: f64,
-    },
+    Path { altitude_reference: &'static str },
+    Home { alt_amsl_m: f64 },
     Waypoint(ItemProps),
 }
 

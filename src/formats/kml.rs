@@ -1,7 +1,7 @@
 //! KML 2.2 for Google Earth: the flight path as a LineString with
 //! `<altitudeMode>absolute</altitudeMode>` (metres AMSL), a Placemark for the home and
 //! one per mission item, coordinates `lon,lat,alt` as KML orders them (written and
-//! read through [`GeoPosition`](super::GeoPosition), which decides that order).
+//! read through the formats module's `GeoPosition`, which decides that order).
 //!
 //! Terrain-frame items are drawn `relativeToGround` (KML's own "above the terrain"),
 //! relative items without a home are clamped to the ground; both stay out of the
@@ -288,11 +288,9 @@ fn parse_kml_tree(text: &str) -> Result<Element, ContentError> {
                     stack.push(element(&s, line).map_err(bad)?);
                 }
             }
-            Event::Empty(s) => {
-                if foreign == 0 && ns {
-                    let el = element(&s, line).map_err(bad)?;
-                    stack[top].children.push(el);
-                }
+            Event::Empty(s) if foreign == 0 && ns => {
+                let el = element(&s, line).map_err(bad)?;
+                stack[top].children.push(el);
             }
             Event::End(_) => {
                 if foreign > 0 {
@@ -350,12 +348,15 @@ fn parse_kml_tree(text: &str) -> Result<Element, ContentError> {
 /// `<ExtendedData>` of each Placemark); the path is a drawing and is ignored.
 pub fn read_kml(text: &str, default_firmware: Firmware) -> Result<Mission, ContentError> {
     let root = parse_kml_tree(text)?;
-    let kml = root.child("kml").ok_or_else(|| {
-        ContentError::new("(document)", "not a KML document (no <kml> element)")
-    })?;
+    let kml = root
+        .child("kml")
+        .ok_or_else(|| ContentError::new("(document)", "not a KML document (no <kml> element)"))?;
     // Mission data sits on the Document (KML's container); Placemarks may be in
     // Folders below it.
-    let head = kml.child("Document").map(Element::data_pairs).unwrap_or_default();
+    let head = kml
+        .child("Document")
+        .map(Element::data_pairs)
+        .unwrap_or_default();
     let hget = |k: &str| head.iter().find(|(n, _)| *n == k).map(|(_, v)| *v);
     let firmware = match hget("firmware") {
         Some(name) => firmware_from_name(name).ok_or_else(|| {
@@ -535,7 +536,10 @@ mod tests {
         // &#x70; is "p", &#52; is "4": the firmware reads as px4.
         let m = read_kml(&one_item("&#x70;x&#52;", ""), Firmware::ArduPilot).unwrap();
         assert_eq!(m.firmware, Firmware::Px4);
-        assert_eq!((m.items[0].lat_e7, m.items[0].lon_e7), (472_500_000, 85_000_000));
+        assert_eq!(
+            (m.items[0].lat_e7, m.items[0].lon_e7),
+            (472_500_000, 85_000_000)
+        );
         let e = read_kml(&one_item("&bogus;", ""), Firmware::Px4).unwrap_err();
         assert!(e.message.contains("bogus"), "{e}");
     }
@@ -557,8 +561,11 @@ mod tests {
         let cut = &text[..text.find("<Point>").unwrap()];
         let e = read_kml(cut, Firmware::Px4).unwrap_err();
         assert!(e.place.starts_with("line "), "{e}");
-        let e = read_kml(&text.replace("</Data><Data name=\"seq\">", "</Dta><Data name=\"seq\">"), Firmware::Px4)
-            .unwrap_err();
+        let e = read_kml(
+            &text.replace("</Data><Data name=\"seq\">", "</Dta><Data name=\"seq\">"),
+            Firmware::Px4,
+        )
+        .unwrap_err();
         assert_eq!(e.place, "line 4", "{e}");
     }
 

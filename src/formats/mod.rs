@@ -486,7 +486,10 @@ mod tests {
         assert_eq!(p.lon_lat_alt(), vec![-121.76, 46.85, 1600.0]);
         assert_eq!(serde_json::to_string(&p).unwrap(), "[-121.76,46.85,1600.0]");
         let q = GeoPosition::from_lon_lat_alt(&[-121.76, 46.85]).unwrap();
-        assert_eq!((q.at.lat_deg, q.at.lon_deg, q.alt_m), (46.85, -121.76, None));
+        assert_eq!(
+            (q.at.lat_deg, q.at.lon_deg, q.alt_m),
+            (46.85, -121.76, None)
+        );
         // Latitude-first numbers are caught when they cannot be a latitude.
         let e = GeoPosition::from_lon_lat_alt(&[46.85, -121.76]).unwrap_err();
         assert!(e.contains("latitude -121.76"), "{e}");

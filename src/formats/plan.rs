@@ -367,7 +367,11 @@ pub(crate) fn from_json<T: DeserializeOwned>(text: &str) -> Result<T, ContentErr
         let inner = e.into_inner();
         match inner.classify() {
             serde_json::error::Category::Data => {
-                let place = if path == "." { "(top level)".into() } else { path };
+                let place = if path == "." {
+                    "(top level)".into()
+                } else {
+                    path
+                };
                 ContentError::new(place, inner.to_string())
             }
             _ => ContentError::new(
@@ -716,7 +720,10 @@ mod tests {
         v["mission"]["items"][1]["params"][4] = json!("north");
         let e = read_plan(&v.to_string()).unwrap_err();
         assert_eq!(e.place, "mission.items[1].params[4]");
-        assert!(e.message.starts_with("invalid type: string \"north\""), "{e}");
+        assert!(
+            e.message.starts_with("invalid type: string \"north\""),
+            "{e}"
+        );
         let mut v: Value = serde_json::from_str(&s).unwrap();
         v["mission"]["items"][0]["command"] = json!(70000);
         assert_eq!(
@@ -739,12 +746,18 @@ mod tests {
         let e = read_plan(&v.to_string()).unwrap_err();
         assert_eq!(e.place, "mission.items[2].type");
         assert!(e.message.contains("FancyItem"), "{e}");
-        v["mission"]["items"][2].as_object_mut().unwrap().remove("type");
+        v["mission"]["items"][2]
+            .as_object_mut()
+            .unwrap()
+            .remove("type");
         let e = read_plan(&v.to_string()).unwrap_err();
         assert_eq!(e.place, "mission.items[2]");
         assert!(e.message.contains("`type`"), "{e}");
         let mut v: Value = serde_json::from_str(&s).unwrap();
-        v["mission"]["items"][0].as_object_mut().unwrap().remove("frame");
+        v["mission"]["items"][0]
+            .as_object_mut()
+            .unwrap()
+            .remove("frame");
         let e = read_plan(&v.to_string()).unwrap_err();
         assert_eq!(e.place, "mission.items[0]");
         assert!(e.message.contains("`frame`"), "{e}");
@@ -809,7 +822,8 @@ mod tests {
     #[test]
     fn items_keep_qgc_key_order() {
         let s = write_plan(&sample()).unwrap();
-        let item = &s[s.find("\"AMSLAltAboveTerrain\"").unwrap()..s.find("\"SimpleItem\"").unwrap()];
+        let item =
+            &s[s.find("\"AMSLAltAboveTerrain\"").unwrap()..s.find("\"SimpleItem\"").unwrap()];
         let keys: Vec<&str> = item
             .lines()
             .filter_map(|l| l.trim().strip_prefix('"'))
