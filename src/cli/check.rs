@@ -7,9 +7,10 @@ use clap::Args;
 use crate::coords::Wgs84;
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::formats;
-use crate::mission::build::BuildError;
+use crate::mission::build::{BuildError, default_loiter_radius_m};
+use crate::mission::flight::FlightSettings;
 use crate::mission::check::CheckLimits;
-use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission};
+use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission_with};
 use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
 use crate::terrain::Dem;
 
@@ -49,6 +50,11 @@ pub struct CheckArgs {
     /// LAT,LON, or LAT,LON,ALT with ALT in metres AMSL [default ALT: the DEM there].
     #[arg(long, allow_hyphen_values = true, value_name = "LAT,LON[,ALT]")]
     pub home: Option<String>,
+    /// The autopilot's RTL altitude, metres above home, for a mission that returns to
+    /// launch (RTL_ALTITUDE on ArduPlane, RTL_ALT/100 on ArduCopter, RTL_RETURN_ALT on
+    /// PX4); without it such a mission fails, its way home unknown.
+    #[arg(long, value_name = "M")]
+    pub rtl_alt: Option<f64>,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -123,14 +129,26 @@ pub fn run(a: CheckArgs) -> CliResult {
         max_descent_deg: a.max_descent,
         step_m: CheckLimits::step_for(&grid),
     };
-    let report = check_mission(
-        &mission,
-        &grid,
-        &frame,
-        &limits,
-        &aircraft,
-        aircraft.turn_radius_m,
-    )
+    // The take-off, helices and return are flown at the limits when given, else at the
+    // vehicle's defaults.
+    aircraft.max_climb_deg = a.max_climb.unwrap_or(aircraft.max_climb_deg);
+    aircraft.max_descent_deg = a.max_descent.unwrap_or(aircraft.max_descent_deg);
+    if let Some(h) = a.rtl_alt
+        && !(h.is_finite() && h >= 0.0)
+    {
+        return Err(Failure::msg(
+            Exit::Usage,
+            format!("--rtl-alt must be a height of 0 m or more above home, not {h}"),
+        ));
+    }
+    let settings = FlightSettings {
+        turn_radius_m: aircraft.turn_radius_m,
+        climb_deg: aircraft.max_climb_deg,
+        descent_deg: aircraft.max_descent_deg,
+        rtl_alt_above_home_m: a.rtl_alt,
+        rtl_loiter_radius_m: default_loiter_radius_m(&aircraft),
+    };
+    let report = check_mission_with(&mission, &grid, &frame, &limits, &aircraft, &settings)
     .map_err(|e| match e {
         MissionCheckError::Mission(BuildError::NoHome) => {
             Failure::msg(Exit::BadInput, format!("{e} (--home LAT,LON)"))

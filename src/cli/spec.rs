@@ -134,6 +134,11 @@ pub struct PlanOptions {
     /// Loiter radius at the goal, metres.
     #[arg(long, value_name = "M")]
     pub loiter_radius: Option<f64>,
+    /// RTL altitude for `end = "rtl"`, metres above home (set the autopilot's
+    /// RTL_ALTITUDE, RTL_ALT or RTL_RETURN_ALT to it) [default: the lowest that keeps
+    /// the clearance on the straight line home].
+    #[arg(long, value_name = "M")]
+    pub rtl_alt: Option<f64>,
     /// Ground within this distance either side of the track counts, metres [default: 30].
     #[arg(long, value_name = "M")]
     pub lateral_margin: Option<f64>,
@@ -187,6 +192,7 @@ fn merged(flags: PlanOptions, spec: PlanOptions) -> PlanOptions {
         acceptance_radius,
         end,
         loiter_radius,
+        rtl_alt,
         lateral_margin,
         max_deviation,
         out_dir
@@ -275,6 +281,7 @@ pub fn job(spec: Option<&Path>, flags: PlanOptions) -> Result<Job, Failure> {
     r.firmware = o.firmware.unwrap_or(r.firmware);
     r.end = o.end.unwrap_or(r.end);
     r.loiter_radius_m = o.loiter_radius;
+    r.rtl_alt_above_home_m = o.rtl_alt;
     r.lateral_margin_m = o.lateral_margin.unwrap_or(r.lateral_margin_m);
     r.max_deviation_m = o.max_deviation.unwrap_or(r.max_deviation_m);
     r.planner = PlannerSettings {

@@ -8,6 +8,7 @@
 use serde::Serialize;
 
 use super::flight_path::{AltMode, FlightPath, Part};
+
 use crate::terrain::ElevationGrid;
 
 /// The limits a path is checked against.
@@ -50,12 +51,28 @@ pub enum ProblemKind {
     AboveCeiling,
     /// An altitude along the path is not a finite number (NaN or infinite input).
     NonFiniteAltitude,
+    /// Before the climb-out has the clearance (or after a landing approach has left
+    /// it), the path runs into the ground within the lateral margin.
+    HitsTerrain,
+    /// The mission returns to launch but the altitude it returns at is not known.
+    ReturnAltitudeUnknown,
+}
+
+/// What a part of a path is called in a message ("the leg", "the turn arc", ...).
+pub trait PartName: Copy + PartialEq + std::fmt::Debug {
+    fn describe(&self) -> String;
+}
+
+impl PartName for Part {
+    fn describe(&self) -> String {
+        describe(*self)
+    }
 }
 
 /// One failed requirement, with where it happens (local metres).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Problem {
-    pub part: Part,
+pub struct Problem<P = Part> {
+    pub part: P,
     pub kind: ProblemKind,
     pub message: String,
     pub at_m: Option<[f64; 2]>,
@@ -63,8 +80,8 @@ pub struct Problem {
 
 /// Per leg (straight part) or turn (arc): the lowest clearance and where it is.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PartReport {
-    pub part: Part,
+pub struct PartReport<P = Part> {
+    pub part: P,
     /// Lowest clearance above the ground in the lateral corridor (None: no sample or
     /// unknown terrain everywhere).
     pub min_clearance_m: Option<f64>,
@@ -74,15 +91,15 @@ pub struct PartReport {
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CheckReport {
-    pub parts: Vec<PartReport>,
-    pub problems: Vec<Problem>,
+pub struct CheckReport<P = Part> {
+    pub parts: Vec<PartReport<P>>,
+    pub problems: Vec<Problem<P>>,
     pub min_clearance_m: Option<f64>,
     pub min_clearance_at_m: Option<[f64; 2]>,
     pub max_alt_amsl_m: Option<f64>,
 }
 
-impl CheckReport {
+impl<P> CheckReport<P> {
     /// The path passes when no requirement failed; derived, so it cannot disagree with
     /// the problems listed.
     pub fn ok(&self) -> bool {
@@ -90,59 +107,46 @@ impl CheckReport {
     }
 }
 
-/// Check a flight path. `path` altitudes are in `mode`.
-pub fn check_path(
-    path: &FlightPath,
-    mode: AltMode,
+/// One point of a flown path to test against the terrain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe<P> {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub alt_m: f64,
+    /// Whether `alt_m` is above the ground under the probe (else AMSL).
+    pub agl: bool,
+    /// Unit horizontal direction of travel (the lateral margin is across it).
+    pub dir: [f64; 2],
+    pub part: P,
+}
+
+/// Where the flight is on or near the ground, so that the clearance cannot hold yet
+/// (climb-out) or any more (landing). Before the first probe at the clearance above
+/// the ground in the lateral corridor, and after the last one when the flight ends on
+/// the ground, a probe only has to be above that ground. The launch and touch-down
+/// points themselves (within `site_m`) are the operator's to choose: the DEM cannot
+/// resolve a runway or a launch site.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GroundPhases {
+    pub climb_out_from: Option<[f64; 2]>,
+    pub landing_at: Option<[f64; 2]>,
+    pub site_m: f64,
+}
+
+/// The per-sample requirements over an ordered stream of probes: known ground, finite
+/// altitudes, the clearance (or, near the ground, the ground itself), the ceiling, and
+/// in the terrain frame the climb that following the ground needs.
+pub fn check_probes<P: PartName>(
+    probes: &[Probe<P>],
     grid: &ElevationGrid,
     limits: &CheckLimits,
-) -> CheckReport {
-    let mut problems = Vec::new();
-    let mut parts: Vec<PartReport> = Vec::new();
-    let step = limits.step_m.min(0.5 * grid.cell_m()).max(1e-3);
-
-    for t in &path.turns {
-        if !t.fits {
-            let p = path.points[t.waypoint];
-            problems.push(Problem {
-                part: Part::Turn(t.waypoint),
-                kind: ProblemKind::TurnTooTight,
-                message: format!(
-                    "the {:.0}° turn needs {:.0} m before and after its waypoint at a {:.0} m turn radius, \
-                     more than its legs leave",
-                    t.angle_deg, t.tangent_m, path.turn_radius_m
-                ),
-                at_m: Some([p.x_m, p.y_m]),
-            });
-        }
-    }
-
-    if let (Some(up), Some(down)) = (limits.max_climb_deg, limits.max_descent_deg)
-        && mode == AltMode::Amsl
-    {
-        for (i, l) in path.leg_len_m.iter().enumerate() {
-            if *l < 1e-6 {
-                continue; // a vertical climb or descent at one position (takeoff)
-            }
-            let dz = path.points[i + 1].alt_m - path.points[i].alt_m;
-            let angle = dz.atan2(*l).to_degrees();
-            if angle > up + 1e-9 || -angle > down + 1e-9 {
-                let a = path.points[i];
-                problems.push(Problem {
-                    part: Part::Leg(i),
-                    kind: ProblemKind::LegTooSteep,
-                    message: format!(
-                        "the leg {} at {:.1}°, beyond the {:.1}° limit",
-                        if angle > 0.0 { "climbs" } else { "descends" },
-                        angle.abs(),
-                        if angle > 0.0 { up } else { down }
-                    ),
-                    at_m: Some([a.x_m, a.y_m]),
-                });
-            }
-        }
-    }
-
+    phases: &GroundPhases,
+) -> CheckReport<P> {
+    let mut problems: Vec<Problem<P>> = Vec::new();
+    let mut parts: Vec<PartReport<P>> = Vec::new();
+    // Lowest clearance of the probes the clearance rule applies to, per part.
+    let mut rule_min: Vec<Option<(f64, [f64; 2])>> = Vec::new();
+    let mut ground_hit: Vec<Option<(f64, [f64; 2])>> = Vec::new();
     // In the terrain frame the aircraft climbs and descends with the ground: the climb
     // it needs is the slope of terrain + height above it, measured over a baseline of
     // a few cells so that single-pixel DEM noise (which the autopilot's own terrain
@@ -150,8 +154,10 @@ pub fn check_path(
     // descend as steeply as the ground falls away stays higher above it, which is safe.
     let slope_base_m = 5.0 * grid.cell_m();
     let mut slope_anchor: Option<(f64, f64, f64)> = None;
-    let mut slope_flagged: Vec<Part> = Vec::new();
-    for s in path.samples(step) {
+    let mut slope_flagged: Vec<P> = Vec::new();
+    // (part index, altitude AMSL, corridor ground) of every probe with known ground.
+    let mut known: Vec<(usize, f64, f64, [f64; 2])> = Vec::new();
+    for s in probes {
         let idx = match parts.iter().position(|p| p.part == s.part) {
             Some(i) => i,
             None => {
@@ -162,6 +168,8 @@ pub fn check_path(
                     max_alt_amsl_m: None,
                     ok: true,
                 });
+                rule_min.push(None);
+                ground_hit.push(None);
                 parts.len() - 1
             }
         };
@@ -175,7 +183,7 @@ pub fn check_path(
                         kind: ProblemKind::UnknownGround,
                         message: format!(
                             "ground unknown along {}: the terrain there is {why}",
-                            describe(s.part)
+                            s.part.describe()
                         ),
                         at_m: Some([s.x_m, s.y_m]),
                     });
@@ -184,12 +192,13 @@ pub fn check_path(
                 continue;
             }
         };
-        let alt_amsl = match mode {
-            AltMode::Amsl => s.alt_m,
-            AltMode::Agl => match grid.elevation_m(s.x_m, s.y_m) {
+        let alt_amsl = if s.agl {
+            match grid.elevation_m(s.x_m, s.y_m) {
                 Ok(h) => h + s.alt_m,
                 Err(_) => continue, // reported above through the corridor
-            },
+            }
+        } else {
+            s.alt_m
         };
         // A NaN altitude compares false with every limit, so it must be refused here or
         // it would pass them all.
@@ -198,14 +207,17 @@ pub fn check_path(
                 problems.push(Problem {
                     part: s.part,
                     kind: ProblemKind::NonFiniteAltitude,
-                    message: format!("{} has no finite altitude ({alt_amsl})", describe(s.part)),
+                    message: format!(
+                        "{} has no finite altitude ({alt_amsl})",
+                        s.part.describe()
+                    ),
                     at_m: Some([s.x_m, s.y_m]),
                 });
             }
             pr.ok = false;
             continue;
         }
-        if mode == AltMode::Agl
+        if s.agl
             && let Some(up) = limits.max_climb_deg
         {
             match slope_anchor {
@@ -221,7 +233,7 @@ pub fn check_path(
                                 message: format!(
                                     "following the terrain along {} needs a {angle:.0}° climb, beyond the \
                                      {up:.1}° limit (use the relative or AMSL frame, or a higher max_climb)",
-                                    describe(s.part),
+                                    s.part.describe(),
                                 ),
                                 at_m: Some([s.x_m, s.y_m]),
                             });
@@ -238,10 +250,74 @@ pub fn check_path(
             pr.at_m = Some([s.x_m, s.y_m]);
         }
         pr.max_alt_amsl_m = Some(pr.max_alt_amsl_m.map_or(alt_amsl, |m: f64| m.max(alt_amsl)));
+        known.push((idx, alt_amsl, ground, [s.x_m, s.y_m]));
     }
 
-    for pr in parts.iter_mut() {
-        if let Some(c) = pr.min_clearance_m
+    // Which probes the clearance applies to: all of them, except before the flight has
+    // first reached it (climb-out) and after it last holds it (landing).
+    let reached = |k: &(usize, f64, f64, [f64; 2])| k.1 - k.2 >= limits.clearance_m - 1e-9;
+    let first = if phases.climb_out_from.is_some() {
+        known.iter().position(reached)
+    } else {
+        Some(0)
+    };
+    let last = if phases.landing_at.is_some() {
+        known.iter().rposition(reached)
+    } else {
+        Some(known.len().saturating_sub(1))
+    };
+    let near = |site: Option<[f64; 2]>, at: [f64; 2]| {
+        site.is_some_and(|p| (p[0] - at[0]).hypot(p[1] - at[1]) <= phases.site_m)
+    };
+    for (j, &(idx, alt, ground, at)) in known.iter().enumerate() {
+        let climbing = first.is_none_or(|f| j < f);
+        let landing = last.is_none_or(|l| j > l);
+        if climbing || landing {
+            if alt < ground - 1e-9
+                && !(climbing && near(phases.climb_out_from, at))
+                && !(landing && near(phases.landing_at, at))
+                && ground_hit[idx].is_none_or(|(c, _)| alt - ground < c)
+            {
+                ground_hit[idx] = Some((alt - ground, at));
+            }
+        } else if rule_min[idx].is_none_or(|(c, _)| alt - ground < c) {
+            rule_min[idx] = Some((alt - ground, at));
+        }
+    }
+    if first.is_none() && !known.is_empty() {
+        // The flight never gets the clearance: its best point says by how much.
+        let best = known
+            .iter()
+            .max_by(|a, b| (a.1 - a.2).total_cmp(&(b.1 - b.2)))
+            .expect("not empty");
+        problems.push(Problem {
+            part: parts[best.0].part,
+            kind: ProblemKind::BelowClearance,
+            message: format!(
+                "the flight never reaches the {:.1} m clearance: at best it is {:.1} m above the ground",
+                limits.clearance_m,
+                best.1 - best.2
+            ),
+            at_m: Some(best.3),
+        });
+    }
+
+    for (k, pr) in parts.iter_mut().enumerate() {
+        if let Some((c, at)) = ground_hit[k] {
+            pr.ok = false;
+            problems.push(Problem {
+                part: pr.part,
+                kind: ProblemKind::HitsTerrain,
+                message: format!(
+                    "{} passes {:.1} m below the ground within the lateral margin, before it \
+                     has the clearance",
+                    pr.part.describe(),
+                    -c
+                ),
+                at_m: Some(at),
+            });
+        }
+        if let Some((c, at)) = rule_min[k]
             && c < limits.clearance_m - 1e-9
         {
             pr.ok = false;
@@ -250,11 +326,11 @@ pub fn check_path(
                 kind: ProblemKind::BelowClearance,
                 message: format!(
                     "{} passes {:.1} m above the ground, below the {:.1} m clearance",
-                    describe(pr.part),
+                    pr.part.describe(),
                     c,
                     limits.clearance_m
                 ),
-                at_m: pr.at_m,
+                at_m: Some(at),
             });
         }
         if let (Some(ceiling), Some(m)) = (limits.ceiling_amsl_m, pr.max_alt_amsl_m)
@@ -266,7 +342,7 @@ pub fn check_path(
                 kind: ProblemKind::AboveCeiling,
                 message: format!(
                     "{} reaches {m:.1} m AMSL, above the {ceiling:.1} m ceiling",
-                    describe(pr.part)
+                    pr.part.describe()
                 ),
                 at_m: pr.at_m,
             });
@@ -299,6 +375,95 @@ pub fn check_path(
         min_clearance_at_m,
         max_alt_amsl_m,
     }
+}
+
+/// The problems of a path's geometry alone: turns that do not fit their legs, and (AMSL
+/// frames) legs steeper than the limits. Zero-length legs (a vertical climb or descent
+/// at one position) are left to the caller, which knows whether the vehicle can.
+pub fn geometry_problems(path: &FlightPath, mode: AltMode, limits: &CheckLimits) -> Vec<Problem> {
+    let mut problems = Vec::new();
+    for t in &path.turns {
+        if !t.fits {
+            let p = path.points[t.waypoint];
+            problems.push(Problem {
+                part: Part::Turn(t.waypoint),
+                kind: ProblemKind::TurnTooTight,
+                message: format!(
+                    "the {:.0}° turn needs {:.0} m before and after its waypoint at a {:.0} m turn radius, \
+                     more than its legs leave",
+                    t.angle_deg, t.tangent_m, path.turn_radius_m
+                ),
+                at_m: Some([p.x_m, p.y_m]),
+            });
+        }
+    }
+    if let (Some(up), Some(down)) = (limits.max_climb_deg, limits.max_descent_deg)
+        && mode == AltMode::Amsl
+    {
+        for (i, l) in path.leg_len_m.iter().enumerate() {
+            if *l < 1e-6 {
+                continue;
+            }
+            let dz = path.points[i + 1].alt_m - path.points[i].alt_m;
+            let angle = dz.atan2(*l).to_degrees();
+            if angle > up + 1e-9 || -angle > down + 1e-9 {
+                let a = path.points[i];
+                problems.push(Problem {
+                    part: Part::Leg(i),
+                    kind: ProblemKind::LegTooSteep,
+                    message: format!(
+                        "the leg {} at {:.1}°, beyond the {:.1}° limit",
+                        if angle > 0.0 { "climbs" } else { "descends" },
+                        angle.abs(),
+                        if angle > 0.0 { up } else { down }
+                    ),
+                    at_m: Some([a.x_m, a.y_m]),
+                });
+            }
+        }
+    }
+    problems
+}
+
+/// The probes of a path's samples.
+pub fn path_probes(path: &FlightPath, mode: AltMode, step_m: f64) -> Vec<Probe<Part>> {
+    path.samples(step_m)
+        .into_iter()
+        .map(|s| Probe {
+            x_m: s.x_m,
+            y_m: s.y_m,
+            alt_m: s.alt_m,
+            agl: mode == AltMode::Agl,
+            dir: s.dir,
+            part: s.part,
+        })
+        .collect()
+}
+
+/// The sample spacing of a check: the limit's, at most half a DEM cell.
+pub fn step_of(grid: &ElevationGrid, limits: &CheckLimits) -> f64 {
+    limits.step_m.min(0.5 * grid.cell_m()).max(1e-3)
+}
+
+/// Check a flight path. `path` altitudes are in `mode`.
+pub fn check_path(
+    path: &FlightPath,
+    mode: AltMode,
+    grid: &ElevationGrid,
+    limits: &CheckLimits,
+) -> CheckReport {
+    let geometry = geometry_problems(path, mode, limits);
+    let probes = path_probes(path, mode, step_of(grid, limits));
+    let mut r = check_probes(&probes, grid, limits, &GroundPhases::default());
+    let mut problems = geometry;
+    problems.append(&mut r.problems);
+    for p in &problems {
+        if let Some(pr) = r.parts.iter_mut().find(|q| q.part == p.part) {
+            pr.ok = false;
+        }
+    }
+    r.problems = problems;
+    r
 }
 
 /// Add the loiter circle of `radius_m` around waypoint `wp` of `path` (flown at that

@@ -4,9 +4,9 @@
 use serde::Serialize;
 
 use super::aircraft::Aircraft;
-use super::build::{BuildError, flown_route, to_path_points};
-use super::check::{CheckLimits, CheckReport, ProblemKind, check_loiter, check_path};
-use super::flight_path::{FlightPath, Part};
+use super::build::{BuildError, default_loiter_radius_m};
+use super::check::{CheckLimits, CheckReport, ProblemKind};
+use super::flight::{FlightError, FlightPart, FlightSettings, build_flight, check_flight};
 use super::model::Mission;
 use crate::coords::Wgs84;
 use crate::terrain::{ElevationGrid, LocalFrame, TerrainError};
@@ -22,7 +22,7 @@ pub enum MissionCheckError {
 /// One part of the flown path as a person reads it: which items, how close, where.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PartSummary {
-    /// "leg", "turn" or "loiter".
+    /// "takeoff", "leg", "turn", "loiter", "helix", "descent" or "return".
     pub kind: &'static str,
     /// Mission item indices (0-based in the file's items, home excluded).
     pub from_item: usize,
@@ -53,7 +53,7 @@ pub struct MissionCheck {
     pub problems: Vec<ProblemSummary>,
     pub notes: Vec<String>,
     /// The check in local metres, for callers that work in the grid.
-    pub report: CheckReport,
+    pub report: CheckReport<FlightPart>,
 }
 
 impl MissionCheck {
@@ -81,7 +81,8 @@ impl Serialize for MissionCheck {
     }
 }
 
-/// Check a mission's flown path with `turn_radius_m` against the terrain.
+/// Check a mission's whole flight with `turn_radius_m` against the terrain, assuming
+/// the aircraft's own climb and descent (or the limits', when given) and no RTL altitude.
 pub fn check_mission(
     m: &Mission,
     grid: &ElevationGrid,
@@ -90,27 +91,50 @@ pub fn check_mission(
     aircraft: &Aircraft,
     turn_radius_m: f64,
 ) -> Result<MissionCheck, MissionCheckError> {
-    let route = flown_route(m, aircraft)?;
-    let local = frame.to_local_many(&route.points.iter().map(|p| p.pos).collect::<Vec<_>>())?;
-    let pts = to_path_points(&route, &local);
-    let fp = FlightPath::new(pts, turn_radius_m);
-    let mut report = check_path(&fp, route.mode, grid, limits);
-    for (i, p) in route.points.iter().enumerate() {
-        if let Some(r) = p.loiter_radius_m {
-            check_loiter(&mut report, &fp, i, r, route.mode, grid, limits);
-        }
-    }
+    let settings = FlightSettings {
+        turn_radius_m,
+        climb_deg: limits.max_climb_deg.unwrap_or(aircraft.max_climb_deg),
+        descent_deg: limits.max_descent_deg.unwrap_or(aircraft.max_descent_deg),
+        rtl_alt_above_home_m: None,
+        rtl_loiter_radius_m: default_loiter_radius_m(aircraft),
+    };
+    check_mission_with(m, grid, frame, limits, aircraft, &settings)
+}
+
+/// Check a mission's whole flight, from the take-off to the landing, the last loiter
+/// or the return home, against the terrain.
+pub fn check_mission_with(
+    m: &Mission,
+    grid: &ElevationGrid,
+    frame: &LocalFrame,
+    limits: &CheckLimits,
+    aircraft: &Aircraft,
+    settings: &FlightSettings,
+) -> Result<MissionCheck, MissionCheckError> {
+    let flight = build_flight(m, aircraft, grid, frame, settings).map_err(|e| match e {
+        FlightError::Mission(b) => MissionCheckError::Mission(b),
+        FlightError::Terrain(t) => MissionCheckError::Terrain(t),
+    })?;
+    let report = check_flight(&flight, grid, limits);
     let to_geo = |at: Option<[f64; 2]>| -> Result<Option<Wgs84>, TerrainError> {
         at.map(|a| frame.to_wgs84(a[0], a[1])).transpose()
     };
-    let item = |i: usize| route.points[i.min(route.points.len() - 1)].item;
+    let n = flight.points.len();
+    let item = |i: usize| flight.points[i.min(n.saturating_sub(1))].item;
+    let span = |p: FlightPart| -> (&'static str, usize, usize) {
+        match p {
+            FlightPart::Takeoff(k) => ("takeoff", k, k),
+            FlightPart::Leg(i) => ("leg", item(i), item(i + 1)),
+            FlightPart::Turn(i) => ("turn", item(i), item(i)),
+            FlightPart::Loiter(i) => ("loiter", item(i), item(i)),
+            FlightPart::Helix(k) => ("helix", k, k),
+            FlightPart::Descent(k) => ("descent", k, k),
+            FlightPart::Return(k) => ("return", k, k),
+        }
+    };
     let mut parts = Vec::new();
     for pr in &report.parts {
-        let (kind, a, b) = match pr.part {
-            Part::Leg(i) => ("leg", item(i), item(i + 1)),
-            Part::Turn(i) => ("turn", item(i), item(i)),
-            Part::Loiter(i) => ("loiter", item(i), item(i)),
-        };
+        let (kind, a, b) = span(pr.part);
         parts.push(PartSummary {
             kind,
             from_item: a,
@@ -122,10 +146,9 @@ pub fn check_mission(
     }
     let mut problems = Vec::new();
     for p in &report.problems {
-        let label = match p.part {
-            Part::Leg(i) => format!("leg from item {} to item {}", item(i), item(i + 1)),
-            Part::Turn(i) => format!("turn at item {}", item(i)),
-            Part::Loiter(i) => format!("loiter at item {}", item(i)),
+        let label = match span(p.part) {
+            ("leg", a, b) => format!("leg from item {a} to item {b}"),
+            (kind, a, _) => format!("{kind} at item {a}"),
         };
         problems.push(ProblemSummary {
             kind: p.kind,
@@ -135,14 +158,14 @@ pub fn check_mission(
     }
     Ok(MissionCheck {
         clearance_m: limits.clearance_m,
-        turn_radius_m,
+        turn_radius_m: settings.turn_radius_m,
         min_clearance_m: report.min_clearance_m,
         min_clearance_at: to_geo(report.min_clearance_at_m)?,
         max_alt_amsl_m: report.max_alt_amsl_m,
-        flown_length_m: fp.flown_length_m(),
+        flown_length_m: flight.length_m(),
         parts,
         problems,
-        notes: route.notes,
+        notes: flight.notes,
         report,
     })
 }

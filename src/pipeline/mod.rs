@@ -11,6 +11,7 @@
 //! The CLI (`mavplan plan`, `mavplan route`), the tests and the benchmarks all plan
 //! through here, so they plan the same way for the same request.
 
+mod climbout;
 mod files;
 mod request;
 
@@ -27,9 +28,10 @@ use crate::mission::build::{
 };
 use crate::mission::check::CheckLimits;
 use crate::mission::flight_path::{AltMode, PathPoint};
-use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission};
+use crate::mission::flight::FlightSettings;
+use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
-use crate::mission::{AltFrame, Home, Mission};
+use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
 use crate::terrain::{Dem, ElevationGrid, LocalFrame, NoHeight, TerrainError};
 
@@ -77,6 +79,9 @@ pub struct JobTimes {
 pub struct CheckedMission {
     pub mission: Mission,
     pub check: MissionCheck,
+    /// For `end = "rtl"`: the RTL altitude (metres above home) the return was checked
+    /// at, the request's or the lowest that clears the way home.
+    pub rtl_alt_above_home_m: Option<f64>,
     pub waypoints_s: f64,
     pub check_s: f64,
 }
@@ -91,6 +96,8 @@ pub struct PlannedMission {
     pub route_local: RouteLocal,
     /// The terrain check of the mission as written, read back.
     pub check: MissionCheck,
+    /// The RTL altitude (metres above home) the return home was checked at.
+    pub rtl_alt_above_home_m: Option<f64>,
     pub times: JobTimes,
 }
 
@@ -370,15 +377,58 @@ pub fn mission_from_curve(
         end: r.end,
         loiter_radius_m,
     };
-    let mission = build_mission(home, &geo_wps, &build)?;
+    let base = build_mission(home, &geo_wps, &build)?;
     let waypoints_s = clock.elapsed().as_secs_f64();
-    // The check runs on the mission as the .plan file holds it, read back.
+    // The check runs on the mission as the .plan file holds it, read back, and covers
+    // the whole flight: the climb-out, the landing or the return home included.
     let clock = Instant::now();
-    let reread = formats::plan::read_plan(&formats::plan::write_plan(&mission)?)?;
-    let check = check_mission(&reread, grid, &t.frame, &limits, a, a.turn_radius_m)?;
+    let mut ctx = climbout::Context {
+        terrain: t,
+        limits,
+        aircraft: a,
+        settings: FlightSettings {
+            turn_radius_m: a.turn_radius_m,
+            climb_deg: a.max_climb_deg,
+            descent_deg: a.max_descent_deg,
+            rtl_alt_above_home_m: r.rtl_alt_above_home_m,
+            rtl_loiter_radius_m: default_loiter_radius_m(a),
+        },
+        frame: r.frame,
+        home,
+    };
+    let goal_xy = xy.last().map(|p| [p.0, p.1]).unwrap_or([sx, sy]);
+    if r.end == EndAction::Rtl && r.rtl_alt_above_home_m.is_none() {
+        let circle = (a.kind == VehicleKind::FixedWing).then(|| default_loiter_radius_m(a));
+        ctx.settings.rtl_alt_above_home_m = climbout::rtl_alt_needed(&ctx, goal_xy, [sx, sy], circle);
+    }
+    let chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
+        let (dx, dy) = t.frame.to_local(r.direction)?;
+        let w1 = [wps_local[1].x_m, wps_local[1].y_m, geo_wps[1].alt_amsl_m];
+        let climbed = climbout::best(climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], w1)?);
+        let mut chosen = match climbed {
+            Some(c) => c,
+            None => ctx.check(base)?,
+        };
+        if r.end == EndAction::Land {
+            let n = wps_local.len();
+            let before = if n >= 2 { [xy[n - 2].0, xy[n - 2].1] } else { [sx, sy] };
+            let landed = climbout::landings(&ctx, &chosen.mission, before, goal_xy)?;
+            if let Some(l) = climbout::best(landed) {
+                chosen = l;
+            }
+        }
+        chosen
+    } else {
+        ctx.check(base)?
+    };
+    let mut check = chosen.check;
+    if r.end == EndAction::Rtl && ctx.settings.rtl_alt_above_home_m.is_none() {
+        check.notes.push("the ground on the way home is unknown: no RTL altitude clears it".into());
+    }
     Ok(CheckedMission {
-        mission,
+        mission: chosen.mission,
         check,
+        rtl_alt_above_home_m: ctx.settings.rtl_alt_above_home_m,
         waypoints_s,
         check_s: clock.elapsed().as_secs_f64(),
     })
@@ -405,6 +455,7 @@ pub fn plan_mission(
         },
         route_local,
         check: checked.check,
+        rtl_alt_above_home_m: checked.rtl_alt_above_home_m,
     };
     if planned.check.ok() {
         Ok(planned)

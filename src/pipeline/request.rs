@@ -67,6 +67,10 @@ pub struct MissionRequest {
     pub end: EndAction,
     /// Loiter circle radius at the goal; `None`: the vehicle's default.
     pub loiter_radius_m: Option<f64>,
+    /// For `end = "rtl"`: the autopilot's RTL altitude, metres above home (RTL_ALTITUDE
+    /// on ArduPlane, RTL_ALT on ArduCopter, RTL_RETURN_ALT on PX4); `None`: the lowest
+    /// that keeps the clearance on the straight line home.
+    pub rtl_alt_above_home_m: Option<f64>,
     /// Half-width of the corridor whose ground counts, either side of the track.
     pub lateral_margin_m: f64,
     /// Largest distance of a leg from the planned curve.
@@ -101,6 +105,7 @@ impl MissionRequest {
             firmware: Firmware::Px4,
             end: EndAction::Loiter,
             loiter_radius_m: None,
+            rtl_alt_above_home_m: None,
             lateral_margin_m: Self::DEFAULT_LATERAL_MARGIN_M,
             max_deviation_m: Self::DEFAULT_MAX_DEVIATION_M,
             planner: PlannerSettings::default(),
@@ -184,6 +189,12 @@ impl MissionRequest {
             ("skeleton_alt", self.skeleton_alt_amsl_m, finite, true),
             ("floor", self.floor_amsl_m, finite, true),
             ("loiter_radius", self.loiter_radius_m, finite, true),
+            (
+                "rtl_alt",
+                self.rtl_alt_above_home_m,
+                at_least_zero,
+                self.rtl_alt_above_home_m.is_none_or(|h| h >= 0.0),
+            ),
             (
                 "cell",
                 self.planner.cell_m,

@@ -1,0 +1,261 @@
+//! The ends of a fixed-wing flight, planned so that the check can pass them: the climb
+//! from the take-off to the route, the descent from the goal to the runway, and the
+//! RTL altitude of a return home.
+//!
+//! Climb-out: NAV_TAKEOFF climbs straight ahead along the start -> direction bearing at
+//! `max_climb` to `takeoff_agl` only. From there the aircraft reaches the route's first
+//! waypoint either straight (climbing at most `max_climb`), or by a NAV_LOITER_TO_ALT
+//! helix over a circle tangent to the take-off line (left or right of it) that climbs
+//! as much as the leg after it cannot, or all the way. Every variant is built as a
+//! mission, read back from its `.plan` text and checked whole; the shortest flight that
+//! passes is kept.
+
+use crate::coords::Wgs84;
+use crate::formats;
+use crate::mission::flight::{tangent_angle, FlightSettings};
+use crate::mission::mission_check::{MissionCheck, check_mission_with};
+use crate::mission::check::CheckLimits;
+use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, cmd};
+
+use super::{MissionError, Terrain};
+
+/// Margin inside the limits for planned climbs and descents, so that rounding in the
+/// files never tips one over (the waypoint step uses the same).
+const LIMIT_MARGIN_DEG: f64 = 0.1;
+
+/// A mission and its check, as read back from its `.plan` text.
+pub(crate) struct Candidate {
+    pub mission: Mission,
+    pub check: MissionCheck,
+}
+
+/// What the candidates are checked with.
+pub(crate) struct Context<'a> {
+    pub terrain: &'a Terrain,
+    pub limits: CheckLimits,
+    pub aircraft: &'a Aircraft,
+    pub settings: FlightSettings,
+    pub frame: AltFrame,
+    pub home: Home,
+}
+
+impl Context<'_> {
+    pub fn check(&self, m: Mission) -> Result<Candidate, MissionError> {
+        let reread = formats::plan::read_plan(&formats::plan::write_plan(&m)?)?;
+        let check = check_mission_with(
+            &reread,
+            &self.terrain.grid,
+            &self.terrain.frame,
+            &self.limits,
+            self.aircraft,
+            &self.settings,
+        )?;
+        Ok(Candidate { mission: m, check })
+    }
+
+    /// An altitude AMSL at local `xy` in the mission's frame.
+    fn in_frame(&self, alt_amsl_m: f64, xy: [f64; 2]) -> Option<f64> {
+        Some(match self.frame {
+            AltFrame::Amsl => alt_amsl_m,
+            AltFrame::Relative => alt_amsl_m - self.home.alt_amsl_m,
+            AltFrame::Terrain => alt_amsl_m - self.terrain.grid.elevation_m(xy[0], xy[1]).ok()?,
+        })
+    }
+
+    fn wgs84(&self, xy: [f64; 2]) -> Result<Wgs84, MissionError> {
+        Ok(self.terrain.frame.to_wgs84(xy[0], xy[1])?)
+    }
+
+    fn nav(
+        &self,
+        command: u16,
+        xy: [f64; 2],
+        alt_amsl_m: f64,
+        params: [f32; 4],
+    ) -> Result<Option<MissionItem>, MissionError> {
+        let Some(alt) = self.in_frame(alt_amsl_m, xy) else {
+            return Ok(None);
+        };
+        let p = self.wgs84(xy)?;
+        Ok(Some(MissionItem::nav(
+            command, p.lat_deg, p.lon_deg, alt, self.frame, params,
+        )))
+    }
+}
+
+/// The best of the candidates: the shortest that passes, else the one with the fewest
+/// problems (the shortest of those), so that a failure is reported on the best try.
+pub(crate) fn best(cands: Vec<Candidate>) -> Option<Candidate> {
+    cands.into_iter().min_by(|a, b| {
+        (a.check.problems.len(), a.check.flown_length_m)
+            .partial_cmp(&(b.check.problems.len(), b.check.flown_length_m))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    })
+}
+
+fn unit(v: [f64; 2]) -> [f64; 2] {
+    let l = v[0].hypot(v[1]);
+    if l > 1e-9 {
+        [v[0] / l, v[1] / l]
+    } else {
+        [0.0, 1.0]
+    }
+}
+
+/// The centre of a circle of radius `r` tangent to the heading `u` at `p`, on its left
+/// (flown anticlockwise, `sign` +1) or right (clockwise, -1).
+fn tangent_centre(p: [f64; 2], u: [f64; 2], r: f64, sign: f64) -> [f64; 2] {
+    [p[0] - sign * u[1] * r, p[1] + sign * u[0] * r]
+}
+
+/// MAVLink's NAV_LOITER_TO_ALT: param1 1 = leave only when heading for the next
+/// waypoint, param2 the radius (positive clockwise), param4 0 = track from the exit.
+fn loiter_to_alt_params(r: f64, sign: f64) -> [f32; 4] {
+    [1.0, (-sign * r) as f32, 0.0, 0.0]
+}
+
+/// The climb-out variants of a fixed-wing mission whose items are NAV_TAKEOFF,
+/// DO_CHANGE_SPEED, then the route from its second waypoint (`first_wp` local, AMSL).
+pub(crate) fn climb_outs(
+    ctx: &Context,
+    base: &Mission,
+    start: [f64; 2],
+    direction: [f64; 2],
+    first_wp: [f64; 3],
+) -> Result<Vec<Candidate>, MissionError> {
+    let a = ctx.aircraft;
+    let u = unit([direction[0] - start[0], direction[1] - start[1]]);
+    let climb = (a.max_climb_deg - LIMIT_MARGIN_DEG).max(0.1).to_radians().tan();
+    let top_alt = ctx.home.alt_amsl_m + a.takeoff_agl_m;
+    let d = a.takeoff_agl_m / a.max_climb_deg.to_radians().tan();
+    let top = [start[0] + u[0] * d, start[1] + u[1] * d];
+    // PX4 flies param4 (yaw, degrees from north) and the line to the take-off point;
+    // ArduPlane holds the heading it is launched on (the summary says which).
+    let yaw_deg = u[0].atan2(u[1]).to_degrees().rem_euclid(360.0);
+    let yaw = if base.firmware == Firmware::Px4 {
+        yaw_deg as f32
+    } else {
+        f32::NAN
+    };
+    let Some(takeoff) = ctx.nav(cmd::NAV_TAKEOFF, top, top_alt, [15.0, 0.0, 0.0, yaw])? else {
+        return Ok(Vec::new());
+    };
+    let mut straight = base.clone();
+    straight.items[0] = takeoff;
+    let mut out = vec![ctx.check(straight.clone())?];
+    let r = a.turn_radius_m;
+    let w = [first_wp[0], first_wp[1]];
+    for sign in [1.0, -1.0] {
+        let c = tangent_centre(top, u, r, sign);
+        let Some(phi) = tangent_angle(c, r, sign, w, true) else {
+            continue;
+        };
+        let exit = [c[0] + r * phi.cos(), c[1] + r * phi.sin()];
+        let leg = (w[0] - exit[0]).hypot(w[1] - exit[1]);
+        let lowest = (first_wp[2] - leg * climb).max(top_alt);
+        let mut alts = vec![first_wp[2].max(top_alt)];
+        if lowest < alts[0] - 1.0 {
+            alts.push(lowest);
+        }
+        for alt in alts {
+            let Some(item) = ctx.nav(
+                cmd::NAV_LOITER_TO_ALT,
+                c,
+                alt,
+                loiter_to_alt_params(r, sign),
+            )?
+            else {
+                continue;
+            };
+            let mut m = straight.clone();
+            m.items.insert(2, item);
+            out.push(ctx.check(m)?);
+        }
+    }
+    Ok(out)
+}
+
+/// The landing variants of a fixed-wing mission ending NAV_WAYPOINT at the goal, then
+/// NAV_LAND: a NAV_LOITER_TO_ALT helix over a circle tangent to the last leg at the
+/// goal descends to `takeoff_agl` above the touch-down point, then a straight approach
+/// at `max_descent` lands. The touch-down point is tried in twelve directions.
+pub(crate) fn landings(
+    ctx: &Context,
+    base: &Mission,
+    before_goal: [f64; 2],
+    goal: [f64; 2],
+) -> Result<Vec<Candidate>, MissionError> {
+    let a = ctx.aircraft;
+    let r = a.turn_radius_m;
+    let h_app = a.takeoff_agl_m.max(1.0);
+    let descent = (a.max_descent_deg - LIMIT_MARGIN_DEG)
+        .max(0.1)
+        .to_radians()
+        .tan();
+    let approach = h_app / descent;
+    let reach = approach.hypot(r);
+    let v = unit([goal[0] - before_goal[0], goal[1] - before_goal[1]]);
+    let mut out = Vec::new();
+    for sign in [1.0, -1.0] {
+        let c = tangent_centre(goal, v, r, sign);
+        for k in 0..12 {
+            let b = std::f64::consts::TAU * k as f64 / 12.0;
+            let land = [c[0] + reach * b.cos(), c[1] + reach * b.sin()];
+            let Ok(ground) = ctx.terrain.grid.elevation_m(land[0], land[1]) else {
+                continue;
+            };
+            let (Some(helix), Some(touch)) = (
+                ctx.nav(
+                    cmd::NAV_LOITER_TO_ALT,
+                    c,
+                    ground + h_app,
+                    loiter_to_alt_params(r, sign),
+                )?,
+                ctx.nav(cmd::NAV_LAND, land, ground, [0.0, 0.0, 0.0, f32::NAN])?,
+            ) else {
+                continue;
+            };
+            let mut m = base.clone();
+            m.items.pop();
+            m.items.push(helix);
+            m.items.push(touch);
+            out.push(ctx.check(m)?);
+        }
+    }
+    Ok(out)
+}
+
+/// The lowest RTL altitude, metres above home, at which the straight line home (and,
+/// for a fixed wing, the circle it flies there) keeps the clearance; `None` where the
+/// ground along it is unknown.
+pub(crate) fn rtl_alt_needed(
+    ctx: &Context,
+    from: [f64; 2],
+    home: [f64; 2],
+    circle_m: Option<f64>,
+) -> Option<f64> {
+    let g = &ctx.terrain.grid;
+    let margin = ctx.limits.lateral_margin_m;
+    let step = 0.5 * g.cell_m();
+    let u = unit([home[0] - from[0], home[1] - from[1]]);
+    let len = (home[0] - from[0]).hypot(home[1] - from[1]);
+    let n = (len / step).ceil().max(1.0) as usize;
+    let mut hi = f64::NEG_INFINITY;
+    for j in 0..=n {
+        let t = len * j as f64 / n as f64;
+        hi = hi.max(
+            g.corridor_max_m(from[0] + u[0] * t, from[1] + u[1] * t, u, margin)
+                .ok()?,
+        );
+    }
+    if let Some(r) = circle_m {
+        let k = (std::f64::consts::TAU * r / step).ceil().max(8.0) as usize;
+        for j in 0..k {
+            let phi = std::f64::consts::TAU * j as f64 / k as f64;
+            let (x, y) = (home[0] + r * phi.cos(), home[1] + r * phi.sin());
+            hi = hi.max(g.corridor_max_m(x, y, [-phi.sin(), phi.cos()], margin).ok()?);
+        }
+    }
+    // Whole metres, rounded up, as the parameters are set.
+    Some((hi + ctx.limits.clearance_m - ctx.home.alt_amsl_m).ceil() + 1.0)
+}
