@@ -117,6 +117,10 @@ pub struct Probe<P> {
     pub agl: bool,
     /// Unit horizontal direction of travel (the lateral margin is across it).
     pub dir: [f64; 2],
+    /// Whether the autopilot follows the terrain here (terrain frame legs, turns and
+    /// circles), so that the climb the ground needs is limited; a take-off, landing or
+    /// return is flown on its own profile.
+    pub follows_terrain: bool,
     pub part: P,
 }
 
@@ -217,7 +221,10 @@ pub fn check_probes<P: PartName>(
             pr.ok = false;
             continue;
         }
-        if s.agl
+        if !s.follows_terrain {
+            slope_anchor = None;
+        }
+        if s.follows_terrain
             && let Some(up) = limits.max_climb_deg
         {
             match slope_anchor {
@@ -435,6 +442,7 @@ pub fn path_probes(path: &FlightPath, mode: AltMode, step_m: f64) -> Vec<Probe<P
             alt_m: s.alt_m,
             agl: mode == AltMode::Agl,
             dir: s.dir,
+            follows_terrain: mode == AltMode::Agl,
             part: s.part,
         })
         .collect()

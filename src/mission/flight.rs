@@ -696,6 +696,7 @@ impl Flight {
                             alt_m: p.alt_m,
                             agl: agl_route,
                             dir: p.dir,
+                            follows_terrain: agl_route,
                             part: match p.part {
                                 Part::Leg(i) => FlightPart::Leg(first + i),
                                 Part::Turn(i) => FlightPart::Turn(first + i),
@@ -716,6 +717,7 @@ impl Flight {
                             alt_m: a[2] + t * (b[2] - a[2]),
                             agl: *agl,
                             dir,
+                            follows_terrain: false,
                             part: *part,
                         });
                     }
@@ -738,6 +740,7 @@ impl Flight {
                                 alt_m: alt,
                                 agl: *agl,
                                 dir,
+                                follows_terrain: false,
                                 part: *part,
                             });
                         }
@@ -754,6 +757,7 @@ impl Flight {
                             alt_m: alt,
                             agl: helix.agl,
                             dir,
+                            follows_terrain: helix.agl,
                             part: *part,
                         });
                     }
@@ -780,6 +784,7 @@ impl Flight {
                             alt_m: alt,
                             agl: agl_route,
                             dir,
+                            follows_terrain: agl_route,
                             part: FlightPart::Loiter(*point),
                         });
                     }

@@ -145,31 +145,52 @@ pub(crate) fn climb_outs(
     let mut out = vec![ctx.check(straight.clone())?];
     let r = a.turn_radius_m;
     let w = [first_wp[0], first_wp[1]];
-    for sign in [1.0, -1.0] {
-        let c = tangent_centre(top, u, r, sign);
-        let Some(phi) = tangent_angle(c, r, sign, w, true) else {
-            continue;
-        };
-        let exit = [c[0] + r * phi.cos(), c[1] + r * phi.sin()];
-        let leg = (w[0] - exit[0]).hypot(w[1] - exit[1]);
-        let lowest = (first_wp[2] - leg * climb).max(top_alt);
-        let mut alts = vec![first_wp[2].max(top_alt)];
-        if lowest < alts[0] - 1.0 {
-            alts.push(lowest);
-        }
-        for alt in alts {
-            let Some(item) = ctx.nav(
-                cmd::NAV_LOITER_TO_ALT,
-                c,
-                alt,
-                loiter_to_alt_params(r, sign),
+    // The helix may start at the top of the take-off, or further along its line after a
+    // straight climb at the limit (out of a valley too narrow for the circle).
+    for ext_m in [0.0, 500.0, 1000.0, 2000.0, 4000.0] {
+        let p = [top[0] + u[0] * ext_m, top[1] + u[1] * ext_m];
+        let p_alt = top_alt + ext_m * climb;
+        let mut lead = straight.clone();
+        if ext_m > 0.0 {
+            let Some(wp) = ctx.nav(
+                cmd::NAV_WAYPOINT,
+                p,
+                p_alt,
+                [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN],
             )?
             else {
                 continue;
             };
-            let mut m = straight.clone();
-            m.items.insert(2, item);
-            out.push(ctx.check(m)?);
+            lead.items.insert(2, wp);
+            out.push(ctx.check(lead.clone())?);
+        }
+        let insert_at = if ext_m > 0.0 { 3 } else { 2 };
+        for sign in [1.0, -1.0] {
+            let c = tangent_centre(p, u, r, sign);
+            let Some(phi) = tangent_angle(c, r, sign, w, true) else {
+                continue;
+            };
+            let exit = [c[0] + r * phi.cos(), c[1] + r * phi.sin()];
+            let leg = (w[0] - exit[0]).hypot(w[1] - exit[1]);
+            let lowest = (first_wp[2] - leg * climb).max(p_alt);
+            let mut alts = vec![first_wp[2].max(p_alt)];
+            if lowest < alts[0] - 1.0 {
+                alts.push(lowest);
+            }
+            for alt in alts {
+                let Some(item) = ctx.nav(
+                    cmd::NAV_LOITER_TO_ALT,
+                    c,
+                    alt,
+                    loiter_to_alt_params(r, sign),
+                )?
+                else {
+                    continue;
+                };
+                let mut m = lead.clone();
+                m.items.insert(insert_at, item);
+                out.push(ctx.check(m)?);
+            }
         }
     }
     Ok(out)

@@ -1,0 +1,144 @@
+//! A fixed wing whose straight take-off would fly into a ridge 2 km ahead: the check
+//! refuses a mission that climbs there on NAV_TAKEOFF, and the library turns the same
+//! route into a take-off to `takeoff_agl` followed by a loiter-to-altitude climb that
+//! passes. Geometry is worked by hand (12° climb, 60 m take-off, ridge 700 m high).
+
+use mavplan::Wgs84;
+use mavplan::mission::check::ProblemKind;
+use mavplan::mission::mission_check::check_mission;
+use mavplan::mission::{
+    Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd, mav_type,
+};
+use mavplan::pipeline::{MissionRequest, Terrain, check_limits, mission_from_curve};
+use mavplan::terrain::{ElevationGrid, LocalFrame};
+
+const X0: f64 = 590_000.0;
+const Y0: f64 = 5_200_000.0;
+const CELL: f64 = 30.0;
+const N: usize = 300; // 9 km square
+
+/// Start (local metres) near the south edge; the ridge runs east-west 2 km north of it.
+const START: [f64; 2] = [X0 + 4500.0, Y0 - 8000.0];
+const RIDGE_Y: f64 = Y0 - 6000.0;
+
+/// A 500 m plain with a wall of 1200 m, three cells thick, across it at RIDGE_Y.
+fn terrain() -> Terrain {
+    let mut h = vec![500f32; N * N];
+    for r in 0..N {
+        let y = Y0 - (r as f64 + 0.5) * CELL;
+        if (y - RIDGE_Y).abs() < 1.5 * CELL {
+            for c in 0..N {
+                h[r * N + c] = 1200.0;
+            }
+        }
+    }
+    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    Terrain::from_parts(grid, frame)
+}
+
+fn at(t: &Terrain, x: f64, y: f64) -> Wgs84 {
+    t.frame.to_wgs84(x, y).unwrap()
+}
+
+fn request(t: &Terrain) -> MissionRequest {
+    let mut r = MissionRequest::new(
+        at(t, START[0], START[1]),
+        at(t, START[0], START[1] + 1000.0),
+        at(t, START[0], START[1] + 6000.0),
+        150.0,
+        2500.0,
+        VehicleKind::FixedWing,
+    );
+    r.firmware = Firmware::Px4;
+    r.frame = AltFrame::Relative;
+    r
+}
+
+#[test]
+fn a_takeoff_climbing_into_the_ridge_is_refused_with_the_place_and_numbers() {
+    let t = terrain();
+    let r = request(&t);
+    let s = at(&t, START[0], START[1]);
+    let goal = at(&t, START[0], START[1] + 6000.0);
+    // As a ground station writes it: NAV_TAKEOFF at home to 1600 m, then the goal.
+    let mut m = Mission::new(Firmware::Px4, mav_type::FIXED_WING);
+    m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_TAKEOFF,
+        s.lat_deg,
+        s.lon_deg,
+        1600.0,
+        AltFrame::Relative,
+        [15.0, 0.0, 0.0, f32::NAN],
+    ));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_LOITER_UNLIM,
+        goal.lat_deg,
+        goal.lon_deg,
+        1600.0,
+        AltFrame::Relative,
+        [0.0, 0.0, 100.0, f32::NAN],
+    ));
+    let a = Aircraft::defaults(VehicleKind::FixedWing);
+    let limits = check_limits(&t, &r);
+    let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+    assert!(!c.ok());
+    // At 12° the climb is 2000 tan 12° = 425 m above the plain at the ridge's foot,
+    // 275 m below its 700 m crest (less by the 45 m half-thickness beyond it).
+    let p = c
+        .problems
+        .iter()
+        .find(|p| p.kind == ProblemKind::BelowClearance)
+        .expect("a clearance problem");
+    assert!(p.message.starts_with("takeoff at item 0"), "{}", p.message);
+    let worst = c.min_clearance_m.unwrap();
+    let foot = 500.0 + (2000.0 - 45.0) * 12f64.to_radians().tan() - 1200.0;
+    let top = 500.0 + (2000.0 + 45.0) * 12f64.to_radians().tan() - 1200.0;
+    assert!(worst < foot + 30.0 && worst > top - 30.0, "{worst} not in {top}..{foot}");
+    let place = t.frame.to_local(p.at.unwrap()).unwrap();
+    assert!((place.1 - RIDGE_Y).abs() < 100.0, "{place:?}");
+}
+
+#[test]
+fn the_library_plans_the_same_route_as_a_take_off_then_a_spiral_that_passes() {
+    let t = terrain();
+    let r = request(&t);
+    // The curve: straight north from the start to the goal at 1500 m, 300 m over the ridge.
+    let curve: Vec<[f64; 3]> = (0..=400)
+        .map(|i| [START[0], START[1] + 15.0 * i as f64, 1500.0])
+        .collect();
+    let checked = mission_from_curve(&t, &r, &curve).unwrap();
+    assert!(checked.check.ok(), "{:?}", checked.check.problems);
+    let m = &checked.mission;
+    // NAV_TAKEOFF to 60 m only, 60 / tan 12° = 282.3 m north of home, heading 0°.
+    let tk = m.items[0];
+    assert_eq!(tk.command, cmd::NAV_TAKEOFF);
+    assert_eq!(tk.alt_m, 60.0);
+    let top = t
+        .frame
+        .to_local(Wgs84::new(tk.lat_deg(), tk.lon_deg()).unwrap())
+        .unwrap();
+    assert!((top.1 - START[1] - 60.0 / 12f64.to_radians().tan()).abs() < 0.05);
+    assert!((top.0 - START[0]).abs() < 0.05);
+    assert!(tk.params[3] == 0.0 || tk.params[3] == 360.0, "{}", tk.params[3]);
+    // The climb to the route is a loiter-to-altitude helix, south of the ridge.
+    let helix = m
+        .items
+        .iter()
+        .find(|i| i.command == cmd::NAV_LOITER_TO_ALT)
+        .expect("a loiter-to-altitude climb");
+    let c = t
+        .frame
+        .to_local(Wgs84::new(helix.lat_deg(), helix.lon_deg()).unwrap())
+        .unwrap();
+    assert!(c.1 < RIDGE_Y - 150.0, "{c:?}");
+    assert!((helix.params[1].abs() as f64 - r.aircraft.turn_radius_m).abs() < 0.01);
+    assert!(
+        checked
+            .check
+            .parts
+            .iter()
+            .any(|p| p.kind == "helix" && p.ok)
+    );
+}
