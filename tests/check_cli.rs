@@ -77,6 +77,9 @@ fn check(file: &Path, dem: &Path, radius: &str) -> (i32, String, String) {
             radius,
             "--lateral-margin",
             "0",
+            // Vertical take-off: these cases are about the legs and turns after it.
+            "--vehicle",
+            "multirotor",
         ])
         .output()
         .unwrap();

@@ -142,3 +142,30 @@ fn the_library_plans_the_same_route_as_a_take_off_then_a_spiral_that_passes() {
             .any(|p| p.kind == "helix" && p.ok)
     );
 }
+
+#[test]
+fn the_spiral_mission_reads_back_the_same_flight_from_every_format() {
+    use mavplan::formats::Format;
+    let t = terrain();
+    let r = request(&t);
+    let curve: Vec<[f64; 3]> = (0..=400)
+        .map(|i| [START[0], START[1] + 15.0 * i as f64, 1500.0])
+        .collect();
+    let m = mission_from_curve(&t, &r, &curve).unwrap().mission;
+    let a = r.aircraft;
+    let limits = check_limits(&t, &r);
+    for f in [Format::QgcPlan, Format::Waypoints, Format::GeoJson, Format::Kml] {
+        let back = f.parse(&f.render(&m).unwrap(), Firmware::Px4).unwrap();
+        let helix = |m: &Mission| {
+            m.items
+                .iter()
+                .find(|i| i.command == cmd::NAV_LOITER_TO_ALT)
+                .copied()
+        };
+        let (h0, h1) = (helix(&m).unwrap(), helix(&back).expect("{f:?} keeps the helix"));
+        assert_eq!((h0.lat_e7, h0.lon_e7, h0.alt_m), (h1.lat_e7, h1.lon_e7, h1.alt_m));
+        assert_eq!(h0.params[..2], h1.params[..2], "{f:?}");
+        let c = check_mission(&back, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+        assert!(c.ok(), "{f:?}: {:?}", c.problems);
+    }
+}

@@ -161,6 +161,9 @@ pub struct Flight {
     pub problems: Vec<Problem<FlightPart>>,
     /// Fixed wing: a vertical climb or descent is a problem, not a manoeuvre.
     pub fixed_wing: bool,
+    /// A fixed wing's take-off line: its heading, its length and the flown point at its
+    /// top, where the turn onto the route must fit.
+    pub takeoff_line: Option<([f64; 2], f64, usize)>,
 }
 
 fn unit(v: [f64; 2]) -> Option<[f64; 2]> {
@@ -282,6 +285,7 @@ pub fn build_flight(
         notes: Vec::new(),
         problems: Vec::new(),
         fixed_wing,
+        takeoff_line: None,
     };
     // Positions and altitudes (flight mode) of the positional items, "here" resolved.
     let mut resolved: Vec<(usize, [f64; 2], f64)> = Vec::new();
@@ -364,6 +368,7 @@ pub fn build_flight(
                     part,
                 });
                 route_start = Some(push(&mut f, top, alt, k));
+                f.takeoff_line = Some((u, d, f.points.len() - 1));
             } else {
                 f.pieces.push(Piece::Vertical {
                     at: home,
@@ -879,6 +884,35 @@ pub fn check_flight(
                 });
             }
             _ => {}
+        }
+    }
+    // The turn from the take-off line onto the route, at the turn radius: it must fit
+    // the take-off line and the first leg (a reversal never does).
+    if let Some((u, len, top)) = f.takeoff_line
+        && let Some(next) = f.points.get(top + 1)
+        && f.pieces.iter().any(|p| matches!(p, Piece::Route { first, .. } if *first == top))
+    {
+        let t = f.points[top];
+        let leg = (next.x_m - t.x_m).hypot(next.y_m - t.y_m);
+        if let Some(v) = unit([next.x_m - t.x_m, next.y_m - t.y_m]) {
+            let theta = (u[0] * v[0] + u[1] * v[1]).clamp(-1.0, 1.0).acos();
+            let tangent = f.turn_radius_m * (theta / 2.0).tan();
+            if theta > std::f64::consts::PI - 1e-6 || tangent > len + 1e-6 || tangent > leg + 1e-6
+            {
+                problems.push(Problem {
+                    part: FlightPart::Turn(top),
+                    kind: ProblemKind::TurnTooTight,
+                    message: format!(
+                        "the {:.0}° turn from the take-off onto the route needs {:.0} m of the \
+                         take-off line ({len:.0} m) and of the first leg ({leg:.0} m) at a {:.0} m \
+                         turn radius",
+                        theta.to_degrees(),
+                        tangent,
+                        f.turn_radius_m
+                    ),
+                    at_m: Some([t.x_m, t.y_m]),
+                });
+            }
         }
     }
     let phases = GroundPhases {
