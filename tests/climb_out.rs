@@ -95,7 +95,10 @@ fn a_takeoff_climbing_into_the_ridge_is_refused_with_the_place_and_numbers() {
     let worst = c.min_clearance_m.unwrap();
     let foot = 500.0 + (2000.0 - 45.0) * 12f64.to_radians().tan() - 1200.0;
     let top = 500.0 + (2000.0 + 45.0) * 12f64.to_radians().tan() - 1200.0;
-    assert!(worst < foot + 30.0 && worst > top - 30.0, "{worst} not in {top}..{foot}");
+    assert!(
+        worst < foot + 30.0 && worst > top - 30.0,
+        "{worst} not in {top}..{foot}"
+    );
     let place = t.frame.to_local(p.at.unwrap()).unwrap();
     assert!((place.1 - RIDGE_Y).abs() < 100.0, "{place:?}");
 }
@@ -121,7 +124,11 @@ fn the_library_plans_the_same_route_as_a_take_off_then_a_spiral_that_passes() {
         .unwrap();
     assert!((top.1 - START[1] - 60.0 / 12f64.to_radians().tan()).abs() < 0.05);
     assert!((top.0 - START[0]).abs() < 0.05);
-    assert!(tk.params[3] == 0.0 || tk.params[3] == 360.0, "{}", tk.params[3]);
+    assert!(
+        tk.params[3] == 0.0 || tk.params[3] == 360.0,
+        "{}",
+        tk.params[3]
+    );
     // The climb to the route is a loiter-to-altitude helix, south of the ridge.
     let helix = m
         .items
@@ -154,7 +161,12 @@ fn the_spiral_mission_reads_back_the_same_flight_from_every_format() {
     let m = mission_from_curve(&t, &r, &curve).unwrap().mission;
     let a = r.aircraft;
     let limits = check_limits(&t, &r);
-    for f in [Format::QgcPlan, Format::Waypoints, Format::GeoJson, Format::Kml] {
+    for f in [
+        Format::QgcPlan,
+        Format::Waypoints,
+        Format::GeoJson,
+        Format::Kml,
+    ] {
         let back = f.parse(&f.render(&m).unwrap(), Firmware::Px4).unwrap();
         let helix = |m: &Mission| {
             m.items
@@ -162,8 +174,14 @@ fn the_spiral_mission_reads_back_the_same_flight_from_every_format() {
                 .find(|i| i.command == cmd::NAV_LOITER_TO_ALT)
                 .copied()
         };
-        let (h0, h1) = (helix(&m).unwrap(), helix(&back).expect("{f:?} keeps the helix"));
-        assert_eq!((h0.lat_e7, h0.lon_e7, h0.alt_m), (h1.lat_e7, h1.lon_e7, h1.alt_m));
+        let (h0, h1) = (
+            helix(&m).unwrap(),
+            helix(&back).expect("{f:?} keeps the helix"),
+        );
+        assert_eq!(
+            (h0.lat_e7, h0.lon_e7, h0.alt_m),
+            (h1.lat_e7, h1.lon_e7, h1.alt_m)
+        );
         assert_eq!(h0.params[..2], h1.params[..2], "{f:?}");
         let c = check_mission(&back, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
         assert!(c.ok(), "{f:?}: {:?}", c.problems);

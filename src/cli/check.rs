@@ -8,8 +8,8 @@ use crate::coords::Wgs84;
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::formats;
 use crate::mission::build::{BuildError, default_loiter_radius_m};
-use crate::mission::flight::FlightSettings;
 use crate::mission::check::CheckLimits;
+use crate::mission::flight::FlightSettings;
 use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission_with};
 use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
 use crate::terrain::Dem;
@@ -149,12 +149,12 @@ pub fn run(a: CheckArgs) -> CliResult {
         rtl_loiter_radius_m: default_loiter_radius_m(&aircraft),
     };
     let report = check_mission_with(&mission, &grid, &frame, &limits, &aircraft, &settings)
-    .map_err(|e| match e {
-        MissionCheckError::Mission(BuildError::NoHome) => {
-            Failure::msg(Exit::BadInput, format!("{e} (--home LAT,LON)"))
-        }
-        e => Failure::new(Exit::BadInput, e),
-    })?;
+        .map_err(|e| match e {
+            MissionCheckError::Mission(BuildError::NoHome) => {
+                Failure::msg(Exit::BadInput, format!("{e} (--home LAT,LON)"))
+            }
+            e => Failure::new(Exit::BadInput, e),
+        })?;
     if a.json {
         println!(
             "{}",

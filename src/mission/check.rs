@@ -211,10 +211,7 @@ pub fn check_probes<P: PartName>(
                 problems.push(Problem {
                     part: s.part,
                     kind: ProblemKind::NonFiniteAltitude,
-                    message: format!(
-                        "{} has no finite altitude ({alt_amsl})",
-                        s.part.describe()
-                    ),
+                    message: format!("{} has no finite altitude ({alt_amsl})", s.part.describe()),
                     at_m: Some([s.x_m, s.y_m]),
                 });
             }

@@ -107,7 +107,10 @@ impl Helix {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Piece {
     /// Legs and turns through flown points `first..=last`.
-    Route { first: usize, last: usize },
+    Route {
+        first: usize,
+        last: usize,
+    },
     /// A straight line with the altitude linear along it (take-off, return home).
     Line {
         a: [f64; 3],
@@ -123,9 +126,15 @@ pub enum Piece {
         agl: bool,
         part: FlightPart,
     },
-    Helix { helix: Helix, part: FlightPart },
+    Helix {
+        helix: Helix,
+        part: FlightPart,
+    },
     /// A level circle round flown point `point`.
-    Loiter { point: usize, radius_m: f64 },
+    Loiter {
+        point: usize,
+        radius_m: f64,
+    },
 }
 
 /// What the flight model takes that the mission file does not say.
@@ -290,7 +299,10 @@ pub fn build_flight(
     // Positions and altitudes (flight mode) of the positional items, "here" resolved.
     let mut resolved: Vec<(usize, [f64; 2], f64)> = Vec::new();
     for (k, it) in &positional {
-        let alt = match it.alt_frame().expect("positional items have a global frame") {
+        let alt = match it
+            .alt_frame()
+            .expect("positional items have a global frame")
+        {
             AltFrame::Amsl | AltFrame::Terrain => it.alt_m as f64,
             AltFrame::Relative => match m.home {
                 Some(h) => h.alt_amsl_m + it.alt_m as f64,
@@ -416,7 +428,10 @@ pub fn build_flight(
                 // Join the circle: on a tangent from outside it, where the flight is
                 // already on it, or (from inside) straight out to it.
                 let d = (cur_xy[0] - xy[0]).hypot(cur_xy[1] - xy[1]);
-                let phi0 = if (d - r).abs() <= 1e-3 * r.max(1.0) {
+                // Already on the circle (to the rounding of the file's positions): the
+                // helix starts where the flight is, with no leg to it.
+                let on_circle = (d - r).abs() <= 1e-3 * r.max(1.0);
+                let phi0 = if on_circle {
                     (cur_xy[1] - xy[1]).atan2(cur_xy[0] - xy[0])
                 } else if d > r {
                     tangent_angle(xy, r, sign, cur_xy, false).expect("outside the circle")
@@ -432,7 +447,7 @@ pub fn build_flight(
                     }
                 };
                 let q = [xy[0] + r * phi0.cos(), xy[1] + r * phi0.sin()];
-                if (q[0] - cur_xy[0]).hypot(q[1] - cur_xy[1]) > 1e-6 {
+                if !on_circle && (q[0] - cur_xy[0]).hypot(q[1] - cur_xy[1]) > 1e-6 {
                     push(&mut f, q, cur.alt_m, k);
                 }
                 flush(&mut f, &mut route_start);
@@ -890,15 +905,16 @@ pub fn check_flight(
     // the take-off line and the first leg (a reversal never does).
     if let Some((u, len, top)) = f.takeoff_line
         && let Some(next) = f.points.get(top + 1)
-        && f.pieces.iter().any(|p| matches!(p, Piece::Route { first, .. } if *first == top))
+        && f.pieces
+            .iter()
+            .any(|p| matches!(p, Piece::Route { first, .. } if *first == top))
     {
         let t = f.points[top];
         let leg = (next.x_m - t.x_m).hypot(next.y_m - t.y_m);
         if let Some(v) = unit([next.x_m - t.x_m, next.y_m - t.y_m]) {
             let theta = (u[0] * v[0] + u[1] * v[1]).clamp(-1.0, 1.0).acos();
             let tangent = f.turn_radius_m * (theta / 2.0).tan();
-            if theta > std::f64::consts::PI - 1e-6 || tangent > len + 1e-6 || tangent > leg + 1e-6
-            {
+            if theta > std::f64::consts::PI - 1e-6 || tangent > len + 1e-6 || tangent > leg + 1e-6 {
                 problems.push(Problem {
                     part: FlightPart::Turn(top),
                     kind: ProblemKind::TurnTooTight,

@@ -12,9 +12,9 @@
 
 use crate::coords::Wgs84;
 use crate::formats;
-use crate::mission::flight::{tangent_angle, FlightSettings};
-use crate::mission::mission_check::{MissionCheck, check_mission_with};
 use crate::mission::check::CheckLimits;
+use crate::mission::flight::{FlightSettings, tangent_angle};
+use crate::mission::mission_check::{MissionCheck, check_mission_with};
 use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, cmd};
 
 use super::{MissionError, Terrain};
@@ -125,7 +125,10 @@ pub(crate) fn climb_outs(
 ) -> Result<Vec<Candidate>, MissionError> {
     let a = ctx.aircraft;
     let u = unit([direction[0] - start[0], direction[1] - start[1]]);
-    let climb = (a.max_climb_deg - LIMIT_MARGIN_DEG).max(0.1).to_radians().tan();
+    let climb = (a.max_climb_deg - LIMIT_MARGIN_DEG)
+        .max(0.1)
+        .to_radians()
+        .tan();
     let top_alt = ctx.home.alt_amsl_m + a.takeoff_agl_m;
     let d = a.takeoff_agl_m / a.max_climb_deg.to_radians().tan();
     let top = [start[0] + u[0] * d, start[1] + u[1] * d];
@@ -274,7 +277,10 @@ pub(crate) fn rtl_alt_needed(
         for j in 0..k {
             let phi = std::f64::consts::TAU * j as f64 / k as f64;
             let (x, y) = (home[0] + r * phi.cos(), home[1] + r * phi.sin());
-            hi = hi.max(g.corridor_max_m(x, y, [-phi.sin(), phi.cos()], margin).ok()?);
+            hi = hi.max(
+                g.corridor_max_m(x, y, [-phi.sin(), phi.cos()], margin)
+                    .ok()?,
+            );
         }
     }
     // Whole metres, rounded up, as the parameters are set.

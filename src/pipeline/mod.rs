@@ -27,8 +27,8 @@ use crate::mission::build::{
     loiter_radius_flown_m,
 };
 use crate::mission::check::CheckLimits;
-use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::flight::FlightSettings;
+use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
@@ -399,7 +399,8 @@ pub fn mission_from_curve(
     let goal_xy = xy.last().map(|p| [p.0, p.1]).unwrap_or([sx, sy]);
     if r.end == EndAction::Rtl && r.rtl_alt_above_home_m.is_none() {
         let circle = (a.kind == VehicleKind::FixedWing).then(|| default_loiter_radius_m(a));
-        ctx.settings.rtl_alt_above_home_m = climbout::rtl_alt_needed(&ctx, goal_xy, [sx, sy], circle);
+        ctx.settings.rtl_alt_above_home_m =
+            climbout::rtl_alt_needed(&ctx, goal_xy, [sx, sy], circle);
     }
     let chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
         let (dx, dy) = t.frame.to_local(r.direction)?;
@@ -411,7 +412,11 @@ pub fn mission_from_curve(
         };
         if r.end == EndAction::Land {
             let n = wps_local.len();
-            let before = if n >= 2 { [xy[n - 2].0, xy[n - 2].1] } else { [sx, sy] };
+            let before = if n >= 2 {
+                [xy[n - 2].0, xy[n - 2].1]
+            } else {
+                [sx, sy]
+            };
             let landed = climbout::landings(&ctx, &chosen.mission, before, goal_xy)?;
             if let Some(l) = climbout::best(landed) {
                 chosen = l;
@@ -423,7 +428,9 @@ pub fn mission_from_curve(
     };
     let mut check = chosen.check;
     if r.end == EndAction::Rtl && ctx.settings.rtl_alt_above_home_m.is_none() {
-        check.notes.push("the ground on the way home is unknown: no RTL altitude clears it".into());
+        check
+            .notes
+            .push("the ground on the way home is unknown: no RTL altitude clears it".into());
     }
     Ok(CheckedMission {
         mission: chosen.mission,
