@@ -358,14 +358,14 @@ pub fn check_probes<P: PartName>(
         }
     }
 
+    // The lowest clearance where the clearance applies (the ground phases of a
+    // climb-out or landing are below it by nature; their parts show their own).
     let mut min_clearance_m = None;
     let mut min_clearance_at_m = None;
-    for pr in &parts {
-        if let Some(c) = pr.min_clearance_m
-            && min_clearance_m.is_none_or(|m| c < m)
-        {
-            min_clearance_m = Some(c);
-            min_clearance_at_m = pr.at_m;
+    for (c, at) in rule_min.iter().flatten() {
+        if min_clearance_m.is_none_or(|m| *c < m) {
+            min_clearance_m = Some(*c);
+            min_clearance_at_m = Some(*at);
         }
     }
     let max_alt_amsl_m = parts
