@@ -23,7 +23,7 @@ pub struct UploadArgs {
 
 pub fn run(a: UploadArgs) -> CliResult {
     let opts = a.link.options()?;
-    let mut mission = crate::formats::read_mission(&a.file).or_exit(Exit::BadInput)?;
+    let mission = crate::formats::read_mission(&a.file).or_exit(Exit::BadInput)?;
     let rt = link_args::runtime()?;
     rt.block_on(async {
         let mut link = link_args::connect(&opts, a.json).await?;
@@ -37,9 +37,8 @@ pub fn run(a: UploadArgs) -> CliResult {
                 v.firmware
             );
         }
-        // Renumber for the vehicle's convention (DO_JUMP targets move with ArduPilot's
-        // home at seq 0).
-        crate::formats::set_firmware(&mut mission, v.firmware);
+        // `Link::upload` numbers the items for the vehicle (DO_JUMP targets move with
+        // ArduPilot's home at seq 0).
         let pb = link_args::progress_bar("upload");
         let result = link
             .upload(&mission, &mut link_args::on_progress(&pb))

@@ -21,7 +21,7 @@
 
 use std::path::Path;
 
-use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem, cmd, frame};
+use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem, frame};
 
 pub mod geojson;
 pub mod kml;
@@ -336,29 +336,12 @@ pub fn item_alt_amsl_m(item: &MissionItem, home: Option<&Home>) -> Option<f64> {
     }
 }
 
-/// The model holds DO_JUMP targets (param1) as the mission's own vehicle numbers its
-/// items: on PX4 the first item is seq 0, on ArduPilot seq 1 (home is 0). Mission
-/// files number as ArduPilot and QGC do, home at 0: QGC's `doJumpId` starts at 1
-/// and QGC itself moves DO_JUMP targets down by one when it uploads to PX4; the
-/// `.waypoints` INDEX is ArduPilot's seq. So changing a mission's firmware moves its
-/// jump targets, and this is the one place that does it.
+/// Mission files number DO_JUMP targets as ArduPilot and QGC do, home at 0: QGC's
+/// `doJumpId` starts at 1 and QGC itself moves targets down by one when it uploads
+/// to PX4; the `.waypoints` INDEX is ArduPilot's seq. Readers and writers change a
+/// mission's firmware through [`Mission::set_firmware`], which moves the targets.
 pub fn set_firmware(mission: &mut Mission, firmware: Firmware) {
-    let offset = |f: Firmware| i32::from(f.home_is_item_zero());
-    let from = mission.firmware;
-    let delta = offset(firmware) - offset(from);
-    mission.firmware = firmware;
-    if delta == 0 {
-        return;
-    }
-    for it in &mut mission.items {
-        let target = it.params[0];
-        // Only targets that name an item move; anything below the first item's
-        // number (negative, or ArduPilot's home) is left as it is.
-        let first = offset(from) as f32;
-        if it.command == cmd::DO_JUMP && target.fract() == 0.0 && target >= first {
-            it.params[0] = target + delta as f32;
-        }
-    }
+    mission.set_firmware(firmware);
 }
 
 /// Lower-case firmware name as the GeoJSON/KML metadata carries it.
@@ -387,6 +370,7 @@ pub(crate) fn wire_seq(mission: &Mission, index: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mission::cmd;
 
     #[test]
     fn frames_map_between_file_and_model() {

@@ -1,24 +1,24 @@
-//! The tokio driver: opens the connection, sends the ground station's heartbeat,
-//! finds the vehicle, and runs [`Transfer`]s by feeding them messages and time.
+//! The tokio driver: opens the connection and runs an [`Endpoint`] on it in one task,
+//! feeding it messages and time and sending what it emits.
 //!
-//! All protocol decisions live in [`super::protocol`]; this file only moves messages
-//! between the socket and the state machine, so it stays small enough to trust
-//! without socket-level tests of every corner.
+//! Every decision (heartbeat timing, which vehicle, which firmware, retries) lives
+//! in [`super::endpoint`] and [`super::protocol`], which tests run in simulated
+//! time; this file only moves messages between the socket and the machine and
+//! turns the machine's answers into [`Link`]'s async calls.
 
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
-use mavlink::dialects::ardupilotmega::{
-    HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType,
-};
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{AsyncConnection, AsyncMavConnection, MavHeader, SigningConfig};
-use num_traits::ToPrimitive;
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, oneshot, watch};
 use tokio::task::JoinHandle;
 
 use super::address::LinkAddress;
-use super::protocol::{Event, Operation, Outcome, ProtocolError, Timing, Transfer};
+pub use super::endpoint::{GCS, Vehicle};
+use super::endpoint::{DiscoveryError, Endpoint, EndpointConfig, EndpointError, EndpointEvent};
+use super::protocol::{Event, Operation, Outcome, ProtocolError, Timing};
 use super::signing::SigningKey;
 use super::verify::{self, VerifyReport};
 use super::wire::Peer;
@@ -26,13 +26,6 @@ use crate::mission::{Firmware, Mission, MissionItem};
 
 /// A MAVLink connection carrying the ardupilotmega dialect.
 pub type Connection = AsyncConnection<MavMessage>;
-
-/// Our identity on the link: system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER),
-/// what ground stations conventionally use.
-pub const GCS: Peer = Peer {
-    system: 255,
-    component: 190,
-};
 
 /// How to reach and talk to the vehicle.
 #[derive(Debug, Clone)]
@@ -56,12 +49,24 @@ impl LinkOptions {
     pub fn new(address: LinkAddress) -> Self {
         LinkOptions {
             address,
-            heartbeat_timeout: Duration::from_secs(10),
+            heartbeat_timeout: EndpointConfig::default().heartbeat_timeout,
             target_system: None,
             firmware: None,
             signing: None,
             timing: Timing::default(),
-            discovery_window: Duration::from_millis(1100),
+            discovery_window: EndpointConfig::default().discovery_window,
+        }
+    }
+
+    /// What the [`Endpoint`] needs of these options.
+    pub fn endpoint_config(&self) -> EndpointConfig {
+        EndpointConfig {
+            target_system: self.target_system,
+            firmware: self.firmware,
+            heartbeat_timeout: self.heartbeat_timeout,
+            discovery_window: self.discovery_window,
+            timing: self.timing,
+            ..EndpointConfig::default()
         }
     }
 }
@@ -97,17 +102,40 @@ pub enum LinkError {
     Closed { address: String },
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
+    #[error(transparent)]
+    Endpoint(#[from] EndpointError),
 }
 
-/// The vehicle found on the link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Vehicle {
-    pub peer: Peer,
-    pub firmware: Firmware,
-    /// MAV_TYPE from its heartbeat.
-    pub vehicle_type: u8,
-    /// MAV_AUTOPILOT from its heartbeat.
-    pub autopilot: u8,
+impl LinkError {
+    /// A discovery failure, with the address and what to check.
+    fn discovery(e: DiscoveryError, opts: &LinkOptions) -> LinkError {
+        let address = opts.address.to_string();
+        match e {
+            DiscoveryError::NoHeartbeat {
+                timeout,
+                target_system,
+            } => {
+                let hint = match (&opts.address, target_system) {
+                    (_, Some(s)) => format!("; no heartbeat from system {s}"),
+                    (LinkAddress::UdpIn { .. }, _) => {
+                        "; with udpin the vehicle must send to this port".to_string()
+                    }
+                    _ => String::new(),
+                };
+                LinkError::NoHeartbeat {
+                    address,
+                    timeout_s: timeout.as_secs_f64(),
+                    hint,
+                }
+            }
+            DiscoveryError::SeveralVehicles { systems } => {
+                LinkError::SeveralVehicles { address, systems }
+            }
+            DiscoveryError::UnknownAutopilot { system, autopilot } => {
+                LinkError::UnknownAutopilot { system, autopilot }
+            }
+        }
+    }
 }
 
 /// Open a connection (no traffic yet). A serial device is checked for existence first
@@ -192,17 +220,6 @@ pub async fn send_as(conn: &Connection, me: Peer, msg: &MavMessage) {
     let _ = conn.send(&header, msg).await;
 }
 
-fn gcs_heartbeat() -> MavMessage {
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_GCS,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    })
-}
-
 /// What an upload did: the items sent, what the vehicle read back, and the comparison.
 #[derive(Debug, Clone)]
 pub struct UploadReport {
@@ -213,25 +230,26 @@ pub struct UploadReport {
     pub verify: VerifyReport,
 }
 
-/// A connected vehicle link.
-pub struct Link {
-    conn: Arc<Connection>,
-    rx: mpsc::UnboundedReceiver<(Peer, MavMessage)>,
-    tasks: Vec<JoinHandle<()>>,
-    vehicle: Vehicle,
-    timing: Timing,
-    address: String,
-    /// Other vehicles heard on the link (their system ids), so the CLI can say that
-    /// `--target-system` chooses among them.
-    others: std::collections::BTreeSet<u8>,
+/// What [`Link`] asks of the driver task.
+enum Command {
+    /// Run `op`; its progress and end go to `events`. Dropping the receiver cancels.
+    Start {
+        op: Operation,
+        events: mpsc::UnboundedSender<Result<Event, EndpointError>>,
+    },
 }
 
-impl Drop for Link {
-    fn drop(&mut self) {
-        for t in &self.tasks {
-            t.abort();
-        }
-    }
+/// A connected vehicle link.
+///
+/// One task owns the [`Endpoint`] for the life of the link, so the ground-station
+/// heartbeat keeps going between operations (vehicles use it for their GCS-lost
+/// failsafe). Dropping an operation's future cancels the transfer on the vehicle;
+/// dropping the link cancels any transfer and stops the heartbeat.
+pub struct Link {
+    commands: mpsc::UnboundedSender<Command>,
+    others: watch::Receiver<Vec<u8>>,
+    vehicle: Vehicle,
+    address: String,
 }
 
 impl Link {
@@ -244,196 +262,75 @@ impl Link {
     /// Like [`Link::connect`] over a connection opened elsewhere (tests bind their
     /// own ephemeral sockets). The connection should already be [`configure`]d.
     pub async fn over(conn: Connection, opts: &LinkOptions) -> Result<Link, LinkError> {
-        let conn = Arc::new(conn);
-        let (mut rx, reader) = spawn_reader(conn.clone());
-        let hb_conn = conn.clone();
-        let heartbeat = tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_secs(1));
-            loop {
-                tick.tick().await;
-                send_as(&hb_conn, GCS, &gcs_heartbeat()).await;
-            }
-        });
-        let tasks = vec![reader, heartbeat];
         let address = opts.address.to_string();
-        let found = tokio::time::timeout(opts.heartbeat_timeout, async {
-            while let Some((from, msg)) = rx.recv().await {
-                let MavMessage::HEARTBEAT(hb) = &msg else {
-                    continue;
-                };
-                let is_vehicle = hb.mavtype != MavType::MAV_TYPE_GCS
-                    && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID;
-                if !is_vehicle || opts.target_system.is_some_and(|s| s != from.system) {
-                    continue;
-                }
-                return Some((from, hb.clone()));
-            }
-            None
-        })
-        .await;
-        let (mut peer, mut hb) = match found {
-            Ok(Some(x)) => x,
-            Ok(None) => {
-                for t in &tasks {
-                    t.abort();
-                }
-                return Err(LinkError::Closed { address });
-            }
-            Err(_) => {
-                for t in &tasks {
-                    t.abort();
-                }
-                let hint = match (&opts.address, opts.target_system) {
-                    (_, Some(s)) => format!(" no heartbeat from system {s}"),
-                    (LinkAddress::UdpIn { .. }, _) => {
-                        " with udpin the vehicle must send to this port".to_string()
-                    }
-                    _ => String::new(),
-                };
-                let hint = if hint.is_empty() {
-                    hint
-                } else {
-                    format!(";{hint}")
-                };
-                return Err(LinkError::NoHeartbeat {
-                    address,
-                    timeout_s: opts.heartbeat_timeout.as_secs_f64(),
-                    hint,
-                });
-            }
-        };
-        // Listen one heartbeat period more: uploading to the wrong one of several
-        // vehicles is worse than a second's wait. Prefer the autopilot component (1)
-        // when the system has several.
-        let mut others = std::collections::BTreeSet::new();
-        let window_end = tokio::time::Instant::now() + opts.discovery_window;
-        while let Ok(Some((from, msg))) = tokio::time::timeout_at(window_end, rx.recv()).await {
-            let MavMessage::HEARTBEAT(h) = &msg else {
-                continue;
-            };
-            if h.mavtype == MavType::MAV_TYPE_GCS
-                || h.autopilot == MavAutopilot::MAV_AUTOPILOT_INVALID
-            {
-                continue;
-            }
-            if from.system == peer.system {
-                if from.component == 1 && peer.component != 1 {
-                    peer = from;
-                    hb = h.clone();
-                }
-            } else if opts.target_system.is_none() {
-                others.insert(from.system);
-            }
-        }
-        if !others.is_empty() {
-            for t in &tasks {
-                t.abort();
-            }
-            others.insert(peer.system);
-            return Err(LinkError::SeveralVehicles {
+        let endpoint = Endpoint::new(opts.endpoint_config(), now());
+        let (found_tx, found_rx) = oneshot::channel();
+        let (commands, commands_rx) = mpsc::unbounded_channel();
+        let (others_tx, others) = watch::channel(Vec::new());
+        tokio::spawn(drive(
+            Arc::new(conn),
+            endpoint,
+            commands_rx,
+            found_tx,
+            others_tx,
+        ));
+        match found_rx.await {
+            Ok(Ok(vehicle)) => Ok(Link {
+                commands,
+                others,
+                vehicle,
                 address,
-                systems: others.into_iter().collect(),
-            });
+            }),
+            Ok(Err(e)) => Err(LinkError::discovery(e, opts)),
+            Err(_) => Err(LinkError::Closed { address }),
         }
-        let autopilot = hb.autopilot.to_u8().unwrap_or(0);
-        let firmware = match opts.firmware.or(Firmware::from_mav_autopilot(autopilot)) {
-            Some(f) => f,
-            None => {
-                for t in &tasks {
-                    t.abort();
-                }
-                return Err(LinkError::UnknownAutopilot {
-                    system: peer.system,
-                    autopilot,
-                });
-            }
-        };
-        let vehicle = Vehicle {
-            peer,
-            firmware,
-            vehicle_type: hb.mavtype.to_u8().unwrap_or(0),
-            autopilot,
-        };
-        Ok(Link {
-            conn,
-            rx,
-            tasks,
-            vehicle,
-            timing: opts.timing,
-            address,
-            others: Default::default(),
-        })
     }
 
     pub fn vehicle(&self) -> Vehicle {
         self.vehicle
     }
 
-    /// System ids of other vehicles heard while running transfers.
+    /// System ids of other vehicles heard since the vehicle was chosen.
     pub fn other_vehicles(&self) -> Vec<u8> {
-        self.others.iter().copied().collect()
+        self.others.borrow().clone()
+    }
+
+    fn closed(&self) -> LinkError {
+        LinkError::Closed {
+            address: self.address.clone(),
+        }
     }
 
     /// Run one operation to its end. `progress(done, total)` is called as items move.
+    /// Upload items must be in the vehicle's numbering ([`Vehicle::wire_items`]).
     pub async fn run(
         &mut self,
         op: Operation,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Outcome, LinkError> {
-        let now = tokio::time::Instant::now().into_std();
-        let mut t = Transfer::new(op, GCS, self.vehicle.peer, self.timing, now);
-        // Messages queued before this transfer belong to an earlier one.
-        while self.rx.try_recv().is_ok() {}
-        loop {
-            while let Some(m) = t.poll_transmit() {
-                send_as(&self.conn, GCS, &m).await;
-            }
-            while let Some(e) = t.poll_event() {
-                match e {
-                    Event::Progress { done, total } => progress(done, total),
-                    Event::Finished(r) => return r.map_err(LinkError::from),
-                }
-            }
-            let Some(deadline) = t.poll_timeout() else {
-                // Finished without an event cannot happen; treat as closed.
-                return Err(LinkError::Closed {
-                    address: self.address.clone(),
-                });
-            };
-            tokio::select! {
-                m = self.rx.recv() => match m {
-                    Some((from, msg)) => {
-                        if let MavMessage::HEARTBEAT(hb) = &msg
-                            && from.system != self.vehicle.peer.system
-                            && hb.mavtype != MavType::MAV_TYPE_GCS
-                        {
-                            self.others.insert(from.system);
-                        }
-                        t.handle(tokio::time::Instant::now().into_std(), from, &msg)
-                    }
-                    None => return Err(LinkError::Closed { address: self.address.clone() }),
-                },
-                _ = tokio::time::sleep_until(deadline.into()) => {
-                    t.handle_timeout(tokio::time::Instant::now().into_std());
-                }
+        let (events, mut rx) = mpsc::unbounded_channel();
+        self.commands
+            .send(Command::Start { op, events })
+            .map_err(|_| self.closed())?;
+        while let Some(e) = rx.recv().await {
+            match e? {
+                Event::Progress { done, total } => progress(done, total),
+                Event::Finished(r) => return r.map_err(LinkError::from),
             }
         }
+        Err(self.closed())
     }
 
-    /// Upload `mission` in the vehicle's numbering (ArduPilot: home at seq 0), then
-    /// download it again and compare. A refused or failed upload is an error; a
-    /// read-back that differs is a report with differences.
+    /// Upload `mission` in the vehicle's numbering (DO_JUMP targets renumbered for
+    /// its firmware, ArduPilot's home at seq 0), then download it again and compare.
+    /// A refused or failed upload is an error; a read-back that differs is a report
+    /// with differences.
     pub async fn upload(
         &mut self,
         mission: &Mission,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<UploadReport, LinkError> {
-        // The mission should already be numbered for this vehicle (the CLI renumbers
-        // DO_JUMP targets with formats::set_firmware); the vehicle's convention decides
-        // whether a home goes at seq 0.
-        let mut m = mission.clone();
-        m.firmware = self.vehicle.firmware;
-        let sent = m.to_wire_items();
+        let sent = self.vehicle.wire_items(mission);
         self.run(Operation::Upload(sent.clone()), progress).await?;
         let read_back = match self.run(Operation::Download, &mut |_, _| {}).await? {
             Outcome::Downloaded(items) => items,
@@ -472,6 +369,110 @@ impl Link {
     /// Remove every mission item from the vehicle.
     pub async fn clear(&mut self) -> Result<(), LinkError> {
         self.run(Operation::Clear, &mut |_, _| {}).await.map(|_| ())
+    }
+}
+
+fn now() -> std::time::Instant {
+    tokio::time::Instant::now().into_std()
+}
+
+/// The driver task: the endpoint's messages and timers against the socket, and
+/// [`Link`]'s commands. Ends when the link is dropped, the connection closes or
+/// discovery fails.
+async fn drive(
+    conn: Arc<Connection>,
+    mut ep: Endpoint,
+    mut commands: mpsc::UnboundedReceiver<Command>,
+    found: oneshot::Sender<Result<Vehicle, DiscoveryError>>,
+    others: watch::Sender<Vec<u8>>,
+) {
+    let me = ep.config().me;
+    let (mut rx, reader) = spawn_reader(conn.clone());
+    let mut found = Some(found);
+    let mut current: Option<mpsc::UnboundedSender<Result<Event, EndpointError>>> = None;
+    loop {
+        while let Some(m) = ep.poll_transmit() {
+            send_as(&conn, me, &m).await;
+        }
+        while let Some(e) = ep.poll_event() {
+            route(e, &mut found, &mut current, &others, &ep);
+        }
+        // None only after a failed discovery: nothing more to do.
+        let Some(deadline) = ep.poll_timeout() else {
+            break;
+        };
+        let abandoned = async {
+            match &current {
+                Some(tx) => tx.closed().await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            m = rx.recv() => match m {
+                Some((from, msg)) => ep.handle(now(), from, &msg),
+                None => break,
+            },
+            c = commands.recv() => match c {
+                Some(Command::Start { op, events }) => {
+                    // `Link` runs one operation at a time (`&mut self`), so a transfer
+                    // still running belongs to a future that was dropped.
+                    ep.cancel();
+                    while let Some(e) = ep.poll_event() {
+                        route(e, &mut found, &mut current, &others, &ep);
+                    }
+                    match ep.start(op, now()) {
+                        Ok(()) => current = Some(events),
+                        Err(e) => { let _ = events.send(Err(e)); }
+                    }
+                }
+                None => {
+                    ep.cancel();
+                    break;
+                }
+            },
+            _ = abandoned => ep.cancel(),
+            _ = tokio::time::sleep_until(deadline.into()) => ep.handle_timeout(now()),
+        }
+    }
+    // A cancel queued on the way out still reaches the vehicle.
+    while let Some(m) = ep.poll_transmit() {
+        send_as(&conn, me, &m).await;
+    }
+    reader.abort();
+}
+
+/// Hand one endpoint event to whoever waits for it.
+fn route(
+    e: EndpointEvent,
+    found: &mut Option<oneshot::Sender<Result<Vehicle, DiscoveryError>>>,
+    current: &mut Option<mpsc::UnboundedSender<Result<Event, EndpointError>>>,
+    others: &watch::Sender<Vec<u8>>,
+    ep: &Endpoint,
+) {
+    match e {
+        EndpointEvent::Connected(v) => {
+            if let Some(tx) = found.take() {
+                let _ = tx.send(Ok(v));
+            }
+        }
+        EndpointEvent::DiscoveryFailed(err) => {
+            if let Some(tx) = found.take() {
+                let _ = tx.send(Err(err));
+            }
+        }
+        EndpointEvent::OtherVehicle(_) => {
+            others.send_replace(ep.other_vehicles());
+        }
+        EndpointEvent::Progress { done, total } => {
+            if let Some(tx) = current {
+                let _ = tx.send(Ok(Event::Progress { done, total }));
+            }
+        }
+        EndpointEvent::Finished(r) => {
+            if let Some(tx) = current.take() {
+                let _ = tx.send(Ok(Event::Finished(r)));
+            }
+        }
     }
 }
 

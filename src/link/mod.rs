@@ -1,10 +1,27 @@
-//! The MAVLink link: connection addresses, the mission protocol as a sans-IO state
-//! machine ([`protocol`]), the tokio driver that runs it ([`driver`]), verification of
-//! an upload against its read-back ([`verify`]) and MAVLink 2 signing keys.
+//! The MAVLink link: connection addresses, the ground station as sans-IO state
+//! machines, the tokio driver that runs them, verification of an upload against its
+//! read-back, and MAVLink 2 signing keys.
 //!
 //! ```text
-//! socket -> driver (tokio: heartbeats, timers) -> protocol::Transfer (pure) -> driver -> socket
+//! socket -> driver (tokio) -> endpoint::Endpoint (pure) -> protocol::Transfer (pure)
+//!                          <-          poll_transmit / poll_timeout / events      <-
 //! ```
+//!
+//! Which decision lives where:
+//! - [`endpoint`]: our heartbeat and its timer, vehicle discovery (how long to wait,
+//!   several vehicles are an error, the autopilot component wins), firmware from
+//!   HEARTBEAT.autopilot, one transfer at a time, cancel, and numbering a mission for
+//!   the vehicle (DO_JUMP targets via [`crate::mission::Mission::for_firmware`]).
+//! - [`protocol`]: one mission upload, download or clear: what to send next, when to
+//!   resend, when to give up, what a refusal means.
+//! - [`driver`]: nothing but I/O: opens the connection, feeds the endpoint messages
+//!   and the clock, sends what it emits, and turns its events into [`Link`]'s async
+//!   calls. Error messages gain the address there.
+//! - [`verify`]: whether a read-back matches what was sent.
+//!
+//! Both machines, and the simulated vehicle ([`crate::sim::SimVehicle`]), have the
+//! shape of [`Machine`], so [`crate::sim::SimNet`] runs them against each other in
+//! simulated time: discovery, loss and cancel are tested without sockets or sleeping.
 //!
 //! Typical use (what `mavplan upload` does):
 //!
@@ -13,13 +30,14 @@
 //! let report = link.upload(&mission, &mut |done, total| ..).await?;   // upload + read back
 //! if !report.verify.verified() { eprintln!("{}", report.verify.describe()) }
 //! ```
-//!
-//! [`Link::connect`] waits for the vehicle's heartbeat (naming the address when none
-//! comes), refuses to guess among several vehicles, and tells PX4 from ArduPilot by
-//! HEARTBEAT.autopilot unless [`LinkOptions::firmware`] says otherwise.
+
+use std::time::Instant;
+
+use mavlink::dialects::ardupilotmega::MavMessage;
 
 pub mod address;
 pub mod driver;
+pub mod endpoint;
 pub mod protocol;
 pub mod signing;
 pub mod verify;
@@ -29,8 +47,25 @@ pub mod wire;
 mod tests;
 
 pub use address::{AddressError, LinkAddress};
-pub use driver::{Link, LinkError, LinkOptions, UploadReport, Vehicle};
+pub use driver::{Link, LinkError, LinkOptions, UploadReport};
+pub use endpoint::{
+    DiscoveryError, Endpoint, EndpointConfig, EndpointError, EndpointEvent, GCS, Vehicle,
+};
 pub use protocol::{Event, Operation, Outcome, ProtocolError, Timing, Transfer};
 pub use signing::SigningKey;
 pub use verify::VerifyReport;
 pub use wire::Peer;
+
+/// The shape of every sans-IO machine on the link (quinn-proto's): it is given
+/// messages and time and asked what to send and when to be woken. It never reads a
+/// clock or touches a socket. Events are each machine's own (`poll_event`).
+pub trait Machine {
+    /// A message arrived from `from` at `now`.
+    fn handle(&mut self, now: Instant, from: Peer, msg: &MavMessage);
+    /// Time passed; call at or after [`Machine::poll_timeout`].
+    fn handle_timeout(&mut self, now: Instant);
+    /// The next message to send, if any.
+    fn poll_transmit(&mut self) -> Option<MavMessage>;
+    /// When to call [`Machine::handle_timeout`] next; None when nothing is pending.
+    fn poll_timeout(&self) -> Option<Instant>;
+}

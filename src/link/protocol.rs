@@ -92,6 +92,10 @@ pub enum ProtocolError {
     /// The vehicle is heard but never completes this step.
     #[error("the vehicle does not complete the mission protocol ({during}, {attempts} tries)")]
     Stuck { during: Step, attempts: u32 },
+    /// The ground station cancelled the transfer (the vehicle was told with
+    /// MISSION_ACK OPERATION_CANCELLED).
+    #[error("the transfer was cancelled ({during})")]
+    Cancelled { during: Step },
     /// An item cannot be put on the wire.
     #[error(transparent)]
     Encode(#[from] WireError),
@@ -289,6 +293,24 @@ impl Transfer {
     /// Whether the transfer has finished (its Finished event may still be queued).
     pub fn is_finished(&self) -> bool {
         matches!(self.state, State::Done)
+    }
+
+    /// Stop the transfer now. An upload or download in progress is cancelled on the
+    /// vehicle too, with MISSION_ACK OPERATION_CANCELLED as the mission protocol
+    /// defines, so it stops re-requesting items at once instead of timing out (PX4
+    /// then keeps its previous mission; ArduPilot keeps what it has written so far).
+    /// The transfer finishes with [`ProtocolError::Cancelled`]; nothing happens if it
+    /// had finished already.
+    pub fn cancel(&mut self) {
+        if self.is_finished() {
+            return;
+        }
+        let during = self.step();
+        if !matches!(self.state, State::Clear) {
+            let ack = self.ack(MavMissionResult::MAV_MISSION_OPERATION_CANCELLED);
+            self.outbox.push_back(ack);
+        }
+        self.finish(Err(ProtocolError::Cancelled { during }));
     }
 
     fn finish(&mut self, r: Result<Outcome, ProtocolError>) {
@@ -596,5 +618,20 @@ impl Transfer {
         } else {
             self.send_step(now);
         }
+    }
+}
+
+impl super::Machine for Transfer {
+    fn handle(&mut self, now: Instant, from: Peer, msg: &MavMessage) {
+        Transfer::handle(self, now, from, msg)
+    }
+    fn handle_timeout(&mut self, now: Instant) {
+        Transfer::handle_timeout(self, now)
+    }
+    fn poll_transmit(&mut self) -> Option<MavMessage> {
+        Transfer::poll_transmit(self)
+    }
+    fn poll_timeout(&self) -> Option<Instant> {
+        Transfer::poll_timeout(self)
     }
 }

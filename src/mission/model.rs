@@ -260,6 +260,41 @@ impl Mission {
         }
     }
 
+    /// The same mission for `firmware`, DO_JUMP targets renumbered (see
+    /// [`Mission::set_firmware`]). Every place where a mission meets a vehicle's
+    /// firmware (an upload, a file written for the other autopilot) goes through this.
+    pub fn for_firmware(&self, firmware: Firmware) -> Mission {
+        let mut m = self.clone();
+        m.set_firmware(firmware);
+        m
+    }
+
+    /// Make this mission `firmware`'s, moving DO_JUMP targets with the numbering.
+    ///
+    /// The model holds DO_JUMP targets (param1) as the mission's own vehicle numbers
+    /// its items: on PX4 the first item is seq 0, on ArduPilot seq 1 (home is seq 0).
+    /// So a jump to "the second item" is 1 on PX4 and 2 on ArduPilot, and changing the
+    /// firmware without moving the targets would make the vehicle jump to the item
+    /// before the one planned. Only targets that name an item move: anything below the
+    /// first item's number (negative, or ArduPilot's home) is left as it is, and so are
+    /// non-integer targets, which no vehicle accepts anyway.
+    pub fn set_firmware(&mut self, firmware: Firmware) {
+        let first_seq = |f: Firmware| i32::from(f.home_is_item_zero());
+        let from = self.firmware;
+        let delta = first_seq(firmware) - first_seq(from);
+        self.firmware = firmware;
+        if delta == 0 {
+            return;
+        }
+        let first = first_seq(from) as f32;
+        for it in &mut self.items {
+            let target = it.params[0];
+            if it.command == cmd::DO_JUMP && target.fract() == 0.0 && target >= first {
+                it.params[0] = target + delta as f32;
+            }
+        }
+    }
+
     /// The items as the vehicle numbers them: on ArduPilot seq 0 is the home position
     /// (a placeholder the autopilot overwrites with its own home), on PX4 there is none.
     pub fn to_wire_items(&self) -> Vec<MissionItem> {
@@ -370,6 +405,37 @@ mod tests {
         let back = Mission::from_wire_items(Firmware::Px4, mav_type::FIXED_WING, &wire);
         assert_eq!(back.items, p.items);
         assert_eq!(back.home, None);
+    }
+
+    #[test]
+    fn do_jump_targets_name_the_same_item_on_either_firmware() {
+        // PX4 numbering: takeoff 0, waypoint 1, waypoint 2, DO_JUMP 3 back to the
+        // first waypoint (1). ArduPilot puts home at 0, so the same waypoint is 2.
+        let mut px4 = sample();
+        px4.firmware = Firmware::Px4;
+        px4.items.push(MissionItem::nav(
+            cmd::NAV_WAYPOINT,
+            46.92,
+            -121.8,
+            300.0,
+            AltFrame::Relative,
+            [0.0; 4],
+        ));
+        px4.items
+            .push(MissionItem::command_only(cmd::DO_JUMP, [1.0, 2.0, 0.0, 0.0]));
+        px4.items
+            .push(MissionItem::command_only(cmd::DO_JUMP, [-1.0, 2.0, 0.0, 0.0]));
+        let ap = px4.for_firmware(Firmware::ArduPilot);
+        assert_eq!(ap.firmware, Firmware::ArduPilot);
+        assert_eq!(ap.items[3].params, [2.0, 2.0, 0.0, 0.0]);
+        assert_eq!(ap.items[4].params[0], -1.0, "not an item: left alone");
+        // On the wire the jump's target is the seq of the waypoint it names.
+        let target = |m: &Mission| m.to_wire_items()[m.items[3].params[0] as usize];
+        assert_eq!(target(&ap), target(&px4));
+        assert_eq!(target(&ap).lat_e7, 469_100_000);
+        // Same firmware: nothing moves; and back again is where it started.
+        assert_eq!(ap.for_firmware(Firmware::ArduPilot), ap);
+        assert_eq!(ap.for_firmware(Firmware::Px4), px4);
     }
 
     #[test]

@@ -1,5 +1,6 @@
-//! The simulated vehicle's tokio loop: heartbeats at 1 Hz, messages through the
-//! fault injector into [`SimVehicle`] and its answers back out through it.
+//! The simulated vehicle's tokio loop: messages through the fault injector into
+//! [`SimVehicle`], its answers and heartbeats back out through it, woken when the
+//! vehicle asks. No decision is made here.
 
 use std::future::Future;
 use std::sync::Arc;
@@ -47,14 +48,18 @@ pub async fn serve(
         ..faults
     });
     let (mut received, mut sent) = (0u64, 0u64);
-    let mut next_heartbeat = start;
     tokio::pin!(stop);
     loop {
-        let wake = match vehicle.next_wakeup() {
-            Some(w) => tokio::time::Instant::from_std(w).min(next_heartbeat),
-            None => next_heartbeat,
-        };
-        let mut out = Vec::new();
+        while let Some(m) = vehicle.poll_transmit() {
+            for d in f_out.pass(m) {
+                send_as(&conn, me, &d).await;
+                sent += 1;
+            }
+        }
+        let wake = vehicle
+            .poll_timeout()
+            .map(tokio::time::Instant::from_std)
+            .unwrap_or_else(|| tokio::time::Instant::now() + Duration::from_secs(1));
         tokio::select! {
             _ = &mut stop => break,
             m = rx.recv() => {
@@ -62,22 +67,11 @@ pub async fn serve(
                 received += 1;
                 let now = tokio::time::Instant::now().into_std();
                 for msg in f_in.pass(msg) {
-                    out.extend(vehicle.handle(now, from, &msg));
+                    vehicle.handle(now, from, &msg);
                 }
             }
             _ = tokio::time::sleep_until(wake) => {
-                let now = tokio::time::Instant::now();
-                if now >= next_heartbeat {
-                    out.push(vehicle.heartbeat());
-                    next_heartbeat += Duration::from_secs(1);
-                }
-                out.extend(vehicle.poll(now.into_std()));
-            }
-        }
-        for m in out {
-            for d in f_out.pass(m) {
-                send_as(&conn, me, &d).await;
-                sent += 1;
+                vehicle.handle_timeout(tokio::time::Instant::now().into_std());
             }
         }
     }

@@ -15,12 +15,19 @@
 //!   the old mission); it asks with the request type (INT or legacy) it last got.
 //!
 //! Both re-request an item that does not arrive and give up on a stalled upload, as
-//! the real ones do, so a lossy link can be recovered from either end.
+//! the real ones do, so a lossy link can be recovered from either end, and both stop
+//! an upload when the ground station cancels it (MISSION_ACK OPERATION_CANCELLED).
+//!
+//! [`SimVehicle`] has the shape of the ground station's machines
+//! ([`crate::link::Machine`]): messages and time in, messages out and the next
+//! wake-up, its 1 Hz heartbeat included, so it runs the same in a tokio loop
+//! ([`super::run`]) and in simulated time ([`super::SimNet`]).
 
 // The legacy MISSION_REQUEST / MISSION_ITEM are deprecated in MAVLink, but ArduPilot
 // still asks with MISSION_REQUEST, so they must be handled.
 #![allow(deprecated)]
 
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::{
@@ -30,6 +37,7 @@ use mavlink::dialects::ardupilotmega::{
 };
 use num_traits::FromPrimitive;
 
+use crate::link::Machine;
 use crate::link::wire::{self, Peer};
 use crate::mission::{Firmware, MissionItem, cmd, frame, mav_type};
 
@@ -50,6 +58,8 @@ pub struct VehicleConfig {
     pub request_interval: Duration,
     /// Abandon an upload with no progress for this long.
     pub give_up_after: Duration,
+    /// Period of the vehicle's heartbeat (MAVLink's 1 Hz).
+    pub heartbeat_interval: Duration,
 }
 
 impl VehicleConfig {
@@ -69,6 +79,7 @@ impl VehicleConfig {
             boot_busy: Duration::ZERO,
             request_interval: Duration::from_millis(1000),
             give_up_after: Duration::from_secs(8),
+            heartbeat_interval: Duration::from_secs(1),
         }
     }
 }
@@ -96,6 +107,8 @@ pub struct SimVehicle {
     completed: Option<(Peer, u16)>,
     /// PX4 asks with the request type it last got (INT or legacy).
     int_mode: bool,
+    next_heartbeat: Instant,
+    outbox: VecDeque<MavMessage>,
 }
 
 impl SimVehicle {
@@ -107,6 +120,8 @@ impl SimVehicle {
             rx: None,
             completed: None,
             int_mode: true,
+            next_heartbeat: now,
+            outbox: VecDeque::new(),
         }
     }
 
@@ -144,16 +159,43 @@ impl SimVehicle {
         })
     }
 
-    /// When [`SimVehicle::poll`] next has work (re-request or give up).
-    pub fn next_wakeup(&self) -> Option<Instant> {
-        self.rx.as_ref().map(|r| {
-            (r.last_request_at + self.cfg.request_interval)
-                .min(r.last_progress_at + self.cfg.give_up_after)
-        })
+    /// The next message to send, if any.
+    pub fn poll_transmit(&mut self) -> Option<MavMessage> {
+        self.outbox.pop_front()
     }
 
-    /// Time passed: re-request a missing item, or abandon a stalled upload.
-    pub fn poll(&mut self, now: Instant) -> Vec<MavMessage> {
+    /// When [`SimVehicle::handle_timeout`] next has work: the heartbeat, or a
+    /// re-request or giving up during an upload.
+    pub fn poll_timeout(&self) -> Option<Instant> {
+        let upload = self.rx.as_ref().map(|r| {
+            (r.last_request_at + self.cfg.request_interval)
+                .min(r.last_progress_at + self.cfg.give_up_after)
+        });
+        Some(upload.map_or(self.next_heartbeat, |u| u.min(self.next_heartbeat)))
+    }
+
+    /// Time passed: send the heartbeat when due, re-request a missing item, or
+    /// abandon a stalled upload.
+    pub fn handle_timeout(&mut self, now: Instant) {
+        if now >= self.next_heartbeat {
+            let hb = self.heartbeat();
+            self.outbox.push_back(hb);
+            while self.next_heartbeat <= now {
+                self.next_heartbeat += self.cfg.heartbeat_interval;
+            }
+        }
+        let out = self.upload_timers(now);
+        self.outbox.extend(out);
+    }
+
+    /// A message arrived from `from`; the answers are queued for
+    /// [`SimVehicle::poll_transmit`].
+    pub fn handle(&mut self, now: Instant, from: Peer, msg: &MavMessage) {
+        let out = self.answer(now, from, msg);
+        self.outbox.extend(out);
+    }
+
+    fn upload_timers(&mut self, now: Instant) -> Vec<MavMessage> {
         let Some(r) = &mut self.rx else {
             return Vec::new();
         };
@@ -193,8 +235,8 @@ impl SimVehicle {
         }
     }
 
-    /// A message arrived from `from`; returns the answers to send back to it.
-    pub fn handle(&mut self, now: Instant, from: Peer, msg: &MavMessage) -> Vec<MavMessage> {
+    /// The answers to a message from `from`.
+    fn answer(&mut self, now: Instant, from: Peer, msg: &MavMessage) -> Vec<MavMessage> {
         let me = self.cfg.me;
         let for_me =
             |ts: u8, tc: u8| (ts == me.system || ts == 0) && (tc == me.component || tc == 0);
@@ -253,6 +295,17 @@ impl SimVehicle {
                     self.completed = None;
                 }
                 vec![ack(from, MavMissionResult::MAV_MISSION_ACCEPTED)]
+            }
+            MavMessage::MISSION_ACK(a)
+                if for_me(a.target_system, a.target_component)
+                    && a.mavtype == MavMissionResult::MAV_MISSION_OPERATION_CANCELLED =>
+            {
+                // The uploading ground station gave up: stop asking for items.
+                // PX4 drops the half-received buffer; ArduPilot keeps what it wrote.
+                if self.rx.as_ref().is_some_and(|r| r.from == from) {
+                    self.rx = None;
+                }
+                Vec::new()
             }
             _ => Vec::new(),
         }
@@ -435,6 +488,21 @@ fn count(to: Peer, n: u16, mission_type: MavMissionType) -> MavMessage {
     })
 }
 
+impl Machine for SimVehicle {
+    fn handle(&mut self, now: Instant, from: Peer, msg: &MavMessage) {
+        SimVehicle::handle(self, now, from, msg)
+    }
+    fn handle_timeout(&mut self, now: Instant) {
+        SimVehicle::handle_timeout(self, now)
+    }
+    fn poll_transmit(&mut self) -> Option<MavMessage> {
+        SimVehicle::poll_transmit(self)
+    }
+    fn poll_timeout(&self) -> Option<Instant> {
+        SimVehicle::poll_timeout(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -449,6 +517,24 @@ mod tests {
 
     fn wp(lat_deg: f64, alt_frame: AltFrame) -> MissionItem {
         MissionItem::nav(cmd::NAV_WAYPOINT, lat_deg, 8.5, 30.0, alt_frame, [0.0; 4])
+    }
+
+    /// What the vehicle answers to `msg` (its heartbeats aside).
+    fn answers(v: &mut SimVehicle, now: Instant, msg: &MavMessage) -> Vec<MavMessage> {
+        v.handle(now, GCS, msg);
+        drain(v)
+    }
+
+    /// What the vehicle sends when woken at `now` (its heartbeats aside).
+    fn wake(v: &mut SimVehicle, now: Instant) -> Vec<MavMessage> {
+        v.handle_timeout(now);
+        drain(v)
+    }
+
+    fn drain(v: &mut SimVehicle) -> Vec<MavMessage> {
+        std::iter::from_fn(|| v.poll_transmit())
+            .filter(|m| !matches!(m, MavMessage::HEARTBEAT(_)))
+            .collect()
     }
 
     fn count_msg(n: u16) -> MavMessage {
@@ -486,16 +572,16 @@ mod tests {
         let new: Vec<_> = (0..4)
             .map(|i| wp(50.0 + i as f64, AltFrame::Relative))
             .collect();
-        let out = v.handle(now, GCS, &count_msg(4));
+        let out = answers(&mut v, now, &count_msg(4));
         assert!(
             matches!(out[0], MavMessage::MISSION_REQUEST(_)),
             "legacy request"
         );
-        v.handle(now, GCS, &item_msg(&new[0], 0));
-        v.handle(now, GCS, &item_msg(&new[1], 1));
+        answers(&mut v, now, &item_msg(&new[0], 0));
+        answers(&mut v, now, &item_msg(&new[1], 1));
         let mut bad = new[2];
         bad.frame = 1; // MAV_FRAME_LOCAL_NED: refused
-        let out = v.handle(now, GCS, &item_msg(&bad, 2));
+        let out = answers(&mut v, now, &item_msg(&bad, 2));
         assert!(matches!(
             &out[0],
             MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME
@@ -511,7 +597,7 @@ mod tests {
     fn px4_asks_with_the_request_type_it_last_got() {
         let now = Instant::now();
         let mut v = SimVehicle::new(VehicleConfig::new(Firmware::Px4), now);
-        let out = v.handle(now, GCS, &count_msg(3));
+        let out = answers(&mut v, now, &count_msg(3));
         assert!(matches!(out[0], MavMessage::MISSION_REQUEST_INT(_)));
         let it = wp(47.0, AltFrame::Relative);
         let legacy = crate::link::wire::item_to_float(
@@ -523,9 +609,9 @@ mod tests {
             },
         )
         .unwrap();
-        let out = v.handle(now, GCS, &MavMessage::MISSION_ITEM(legacy));
+        let out = answers(&mut v, now, &MavMessage::MISSION_ITEM(legacy));
         assert!(matches!(out[0], MavMessage::MISSION_REQUEST(_)));
-        let out = v.handle(now, GCS, &item_msg(&it, 1));
+        let out = answers(&mut v, now, &item_msg(&it, 1));
         assert!(matches!(out[0], MavMessage::MISSION_REQUEST_INT(_)));
         // Not committed until complete.
         assert!(v.items().is_empty());
@@ -535,12 +621,13 @@ mod tests {
     fn busy_with_one_gcs_denies_another() {
         let now = Instant::now();
         let mut v = SimVehicle::new(VehicleConfig::new(Firmware::Px4), now);
-        v.handle(now, GCS, &count_msg(3));
+        answers(&mut v, now, &count_msg(3));
         let other = Peer {
             system: 254,
             component: 190,
         };
-        let out = v.handle(now, other, &count_msg(2));
+        v.handle(now, other, &count_msg(2));
+        let out = drain(&mut v);
         assert!(matches!(
             &out[0],
             MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_DENIED
@@ -551,10 +638,10 @@ mod tests {
     fn stalled_upload_is_abandoned_and_reasked_meanwhile() {
         let now = Instant::now();
         let mut v = SimVehicle::new(VehicleConfig::new(Firmware::ArduPilot), now);
-        v.handle(now, GCS, &count_msg(3));
-        let out = v.poll(now + Duration::from_millis(1100));
+        answers(&mut v, now, &count_msg(3));
+        let out = wake(&mut v, now + Duration::from_millis(1100));
         assert!(matches!(out[0], MavMessage::MISSION_REQUEST(_)));
-        let out = v.poll(now + Duration::from_secs(9));
+        let out = wake(&mut v, now + Duration::from_secs(9));
         assert!(matches!(
             &out[0],
             MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_OPERATION_CANCELLED
@@ -562,3 +649,4 @@ mod tests {
         assert!(!v.is_receiving());
     }
 }
+
