@@ -353,3 +353,56 @@ async fn several_vehicles_need_a_target_system() {
         }
     }
 }
+
+/// A library caller uploading a PX4-numbered mission to an ArduPilot vehicle gets
+/// its DO_JUMP renumbered by `Link::upload` itself. PX4 numbering: takeoff 0,
+/// waypoints 1..=3, DO_JUMP 4 back to waypoint 1. ArduPilot puts home at seq 0, so
+/// that waypoint is seq 2 and the jump is seq 5.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn library_upload_renumbers_do_jump_for_an_ardupilot_vehicle() {
+    let sim = start_sim(Firmware::ArduPilot, FaultConfig::default(), None).await;
+    let mut m = mission(Firmware::Px4, 4);
+    m.items.push(MissionItem::command_only(
+        cmd::DO_JUMP,
+        [1.0, 2.0, 0.0, 0.0],
+    ));
+    let mut link = connect(&sim.address, None, 10).await.unwrap();
+    assert_eq!(link.vehicle().firmware, Firmware::ArduPilot);
+    let r = link.upload(&m, &mut |_, _| {}).await.unwrap();
+    assert!(r.verify.verified(), "{}", r.verify.describe());
+    drop(link);
+    let held = sim.finish().await.items;
+    assert_eq!(held.len(), 6);
+    assert_eq!(held[5].command, cmd::DO_JUMP);
+    assert_eq!(held[5].params[0], 2.0);
+    assert_eq!(held[2].lat_e7, m.items[1].lat_e7);
+}
+
+/// Dropping an upload's future cancels the transfer on the vehicle (MISSION_ACK
+/// OPERATION_CANCELLED), so it stops asking for items long before its own 8 s
+/// give-up, and the link still works afterwards.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dropping_an_upload_cancels_it_and_the_link_goes_on() {
+    let sim = start_sim(Firmware::Px4, FaultConfig::default(), None).await;
+    let mut link = connect(&sim.address, None, 10).await.unwrap();
+    let big = mission(Firmware::Px4, 300);
+    // Give up on the upload (drop its future) once item 5 was asked for.
+    let (tx, asked) = oneshot::channel::<()>();
+    let mut tx = Some(tx);
+    let mut on_progress = |done: usize, _| {
+        if done >= 5
+            && let Some(t) = tx.take()
+        {
+            let _ = t.send(());
+        }
+    };
+    tokio::select! {
+        r = link.upload(&big, &mut on_progress) => panic!("300 items uploaded at once: {r:?}"),
+        _ = asked => {}
+    }
+    let small = mission(Firmware::Px4, 5);
+    let r = link.upload(&small, &mut |_, _| {}).await.unwrap();
+    assert!(r.verify.verified(), "{}", r.verify.describe());
+    drop(link);
+    assert_eq!(sim.finish().await.items.len(), small.items.len());
+}

@@ -44,6 +44,8 @@ pub mod verify;
 pub mod wire;
 
 #[cfg(test)]
+mod endpoint_tests;
+#[cfg(test)]
 mod tests;
 
 pub use address::{AddressError, LinkAddress};

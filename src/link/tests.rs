@@ -1,12 +1,12 @@
-//! The protocol state machine against the simulated vehicle's state machine through a
-//! simulated network with seeded loss, duplicates and reordering, in simulated time:
-//! no sockets, no sleeping, the same result on every run.
+//! The transfer state machine against the simulated vehicle's state machine through
+//! [`SimNet`], with seeded loss, duplicates and reordering, in simulated time: no
+//! sockets, no sleeping, the same result on every run. The endpoint's tests (discovery,
+//! cancel) are in `endpoint_tests`.
 
 // The legacy MISSION_REQUEST / MISSION_ITEM are deprecated in MAVLink, but ArduPilot
 // still asks with MISSION_REQUEST, so they must be handled.
 #![allow(deprecated)]
 
-use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::{
@@ -17,7 +17,7 @@ use super::protocol::*;
 use super::verify;
 use super::wire::Peer;
 use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem, cmd, frame, mav_type};
-use crate::sim::{FaultConfig, Faults, SimVehicle, VehicleConfig};
+use crate::sim::{FaultConfig, SimNet, SimVehicle, VehicleConfig};
 
 const GCS: Peer = Peer {
     system: 255,
@@ -27,8 +27,6 @@ const VEHICLE: Peer = Peer {
     system: 1,
     component: 1,
 };
-/// One-way network delay.
-const DELAY: Duration = Duration::from_millis(20);
 
 fn mission(firmware: Firmware, n: usize, alt_frame: AltFrame) -> Mission {
     let mut m = Mission::new(firmware, mav_type::QUADROTOR);
@@ -57,105 +55,30 @@ fn mission(firmware: Firmware, n: usize, alt_frame: AltFrame) -> Mission {
     m
 }
 
-/// A deterministic little network: messages in flight keyed by delivery time.
-struct Net {
-    now: Instant,
-    in_flight: BTreeMap<(Instant, u64), (bool, MavMessage)>,
-    counter: u64,
-    up: Faults<MavMessage>,
-    down: Faults<MavMessage>,
-    /// Vehicle stops answering after this instant.
-    vehicle_dies_at: Option<Instant>,
+/// A simulated network from a transfer of `op` to one vehicle.
+fn net_for(v: SimVehicle, op: Operation, faults: FaultConfig, now: Instant) -> SimNet<Transfer> {
+    let t = Transfer::new(op, GCS, VEHICLE, Timing::default(), now);
+    SimNet::new(now, t, GCS, vec![v], faults)
 }
 
-impl Net {
-    fn new(faults: FaultConfig) -> Self {
-        Net {
-            now: Instant::now(),
-            in_flight: BTreeMap::new(),
-            counter: 0,
-            up: Faults::new(faults),
-            down: Faults::new(FaultConfig {
-                seed: faults.seed + 1000,
-                ..faults
-            }),
-            vehicle_dies_at: None,
-        }
-    }
+/// Start a new transfer of `op` on `net`, replacing the old one.
+fn restart(net: &mut SimNet<Transfer>, op: Operation) {
+    net.ground = Transfer::new(op, GCS, VEHICLE, Timing::default(), net.now);
+}
 
-    /// `to_vehicle`: direction.
-    fn send(&mut self, to_vehicle: bool, m: MavMessage) {
-        let f = if to_vehicle {
-            &mut self.up
-        } else {
-            &mut self.down
-        };
-        for d in f.pass(m) {
-            self.counter += 1;
-            self.in_flight
-                .insert((self.now + DELAY, self.counter), (to_vehicle, d));
+/// Run the transfer until it finishes (or simulated 10 minutes, which fails).
+fn run(net: &mut SimNet<Transfer>) -> Result<Outcome, ProtocolError> {
+    let mut result = None;
+    let ended = net.run_until(Duration::from_secs(600), |t| {
+        while let Some(e) = t.poll_event() {
+            if let Event::Finished(r) = e {
+                result = Some(r);
+            }
         }
-    }
-
-    /// Run `t` against `v` until the transfer finishes (or simulated 10 minutes).
-    fn run(&mut self, t: &mut Transfer, v: &mut SimVehicle) -> Result<Outcome, ProtocolError> {
-        let limit = self.now + Duration::from_secs(600);
-        let mut next_hb = self.now;
-        loop {
-            while let Some(m) = t.poll_transmit() {
-                self.send(true, m);
-            }
-            while let Some(e) = t.poll_event() {
-                if let Event::Finished(r) = e {
-                    return r;
-                }
-            }
-            assert!(self.now < limit, "transfer did not end");
-            let alive = self.vehicle_dies_at.is_none_or(|d| self.now < d);
-            let mut next = t.poll_timeout().expect("unfinished transfer has a timer");
-            if let Some(w) = v.next_wakeup().filter(|_| alive) {
-                next = next.min(w);
-            }
-            next = next.min(next_hb);
-            if let Some((&(at, _), _)) = self.in_flight.iter().next() {
-                next = next.min(at);
-            }
-            self.now = self.now.max(next);
-            let now = self.now;
-            if now >= next_hb {
-                next_hb += Duration::from_secs(1);
-                if alive {
-                    let hb = v.heartbeat();
-                    self.send(false, hb);
-                }
-            }
-            if alive {
-                for m in v.poll(now) {
-                    self.send(false, m);
-                }
-            }
-            while let Some((&key, _)) = self.in_flight.iter().next() {
-                if key.0 > now {
-                    break;
-                }
-                let (to_vehicle, m) = self.in_flight.remove(&key).unwrap();
-                if to_vehicle {
-                    if alive {
-                        for a in v.handle(now, GCS, &m) {
-                            self.send(false, a);
-                        }
-                    }
-                } else {
-                    t.handle(now, VEHICLE, &m);
-                }
-            }
-            t.handle_timeout(now);
-        }
-    }
-
-    fn transfer(&self, op: Operation) -> Transfer {
-        Transfer::new(op, GCS, VEHICLE, Timing::default(), self.now)
-    }
+        result.is_some()
+    });
+    assert!(ended, "transfer did not end");
+    result.expect("finished")
 }
 
 fn vehicle(fw: Firmware, now: Instant) -> SimVehicle {
@@ -163,23 +86,22 @@ fn vehicle(fw: Firmware, now: Instant) -> SimVehicle {
 }
 
 fn upload_and_read_back(fw: Firmware, n: usize, faults: FaultConfig) {
-    let mut net = Net::new(faults);
-    let mut v = vehicle(fw, net.now);
-    let m = mission(fw, n, AltFrame::Relative);
-    let wire = m.to_wire_items();
-    let mut t = net.transfer(Operation::Upload(wire.clone()));
+    let now = Instant::now();
+    let wire = mission(fw, n, AltFrame::Relative).to_wire_items();
+    let op = Operation::Upload(wire.clone());
+    let mut net = net_for(vehicle(fw, now), op, faults, now);
     assert_eq!(
-        net.run(&mut t, &mut v),
+        run(&mut net),
         Ok(Outcome::Uploaded { count: wire.len() }),
         "{fw:?} {faults:?}"
     );
-    let mut t = net.transfer(Operation::Download);
-    let Ok(Outcome::Downloaded(back)) = net.run(&mut t, &mut v) else {
+    restart(&mut net, Operation::Download);
+    let Ok(Outcome::Downloaded(back)) = run(&mut net) else {
         panic!("download failed {fw:?} {faults:?}");
     };
     let r = verify::compare(fw, mav_type::QUADROTOR, &wire, &back);
     assert!(r.verified(), "{fw:?} {faults:?}: {}", r.describe());
-    assert_eq!(v.items().len(), wire.len());
+    assert_eq!(net.vehicles[0].items().len(), wire.len());
 }
 
 #[test]
@@ -226,23 +148,22 @@ fn two_hundred_items_at_thirty_percent_loss() {
 
 #[test]
 fn vehicle_that_stops_answering_fails_with_no_answer() {
-    let mut net = Net::new(FaultConfig::default());
-    let mut v = vehicle(Firmware::Px4, net.now);
-    net.vehicle_dies_at = Some(net.now + Duration::from_millis(200));
+    let now = Instant::now();
     let wire = mission(Firmware::Px4, 50, AltFrame::Relative).to_wire_items();
-    let mut t = net.transfer(Operation::Upload(wire));
-    let start = net.now;
-    let e = net.run(&mut t, &mut v).unwrap_err();
+    let v = vehicle(Firmware::Px4, now);
+    let mut net = net_for(v, Operation::Upload(wire), FaultConfig::default(), now);
+    net.dies_at[0] = Some(now + Duration::from_millis(200));
+    let e = run(&mut net).unwrap_err();
     assert!(matches!(e, ProtocolError::NoAnswer { .. }), "{e}");
     // 1 + 5 retries of 1.5 s, in simulated time.
     assert!(
-        net.now - start >= Duration::from_millis(8_900),
+        net.now - now >= Duration::from_millis(8_900),
         "{:?}",
-        net.now - start
+        net.now - now
     );
-    assert!(net.now - start <= Duration::from_secs(10));
+    assert!(net.now - now <= Duration::from_secs(10));
     // PX4 commits only on completion: nothing stored.
-    assert!(v.items().is_empty());
+    assert!(net.vehicles[0].items().is_empty());
 }
 
 #[test]
@@ -252,24 +173,24 @@ fn no_vehicle_at_all_for_each_operation() {
         Operation::Clear,
         Operation::Upload(vec![]),
     ] {
-        let mut net = Net::new(FaultConfig::default());
-        let mut v = vehicle(Firmware::Px4, net.now);
-        net.vehicle_dies_at = Some(net.now);
-        let mut t = net.transfer(op.clone());
-        let e = net.run(&mut t, &mut v).unwrap_err();
+        let now = Instant::now();
+        let v = vehicle(Firmware::Px4, now);
+        let mut net = net_for(v, op.clone(), FaultConfig::default(), now);
+        net.dies_at[0] = Some(now);
+        let e = run(&mut net).unwrap_err();
         assert!(matches!(e, ProtocolError::NoAnswer { .. }), "{op:?}: {e}");
     }
 }
 
 #[test]
 fn px4_refuses_terrain_frame_and_keeps_the_old_mission() {
-    let mut net = Net::new(FaultConfig::default());
-    let mut v = vehicle(Firmware::Px4, net.now);
+    let now = Instant::now();
+    let mut v = vehicle(Firmware::Px4, now);
     let old = mission(Firmware::Px4, 3, AltFrame::Relative).to_wire_items();
     v.set_items(old.clone());
     let wire = mission(Firmware::Px4, 5, AltFrame::Terrain).to_wire_items();
-    let mut t = net.transfer(Operation::Upload(wire));
-    let e = net.run(&mut t, &mut v).unwrap_err();
+    let mut net = net_for(v, Operation::Upload(wire), FaultConfig::default(), now);
+    let e = run(&mut net).unwrap_err();
     assert!(
         matches!(
             e,
@@ -283,18 +204,20 @@ fn px4_refuses_terrain_frame_and_keeps_the_old_mission() {
     );
     assert!(e.to_string().contains("does not support frame 11"), "{e}");
     // (Debug text, because NaN params are not equal to themselves.)
-    assert_eq!(format!("{:?}", v.items()), format!("{old:?}"));
+    assert_eq!(format!("{:?}", net.vehicles[0].items()), format!("{old:?}"));
 }
 
 #[test]
 fn ardupilot_takes_terrain_frame_and_reads_it_back_plain() {
-    let mut net = Net::new(FaultConfig::default());
-    let mut v = vehicle(Firmware::ArduPilot, net.now);
+    let now = Instant::now();
     let wire = mission(Firmware::ArduPilot, 5, AltFrame::Terrain).to_wire_items();
-    let mut t = net.transfer(Operation::Upload(wire.clone()));
-    net.run(&mut t, &mut v).unwrap();
-    assert_eq!(v.items()[1].frame, frame::GLOBAL_TERRAIN_ALT);
-    let r = verify::compare(Firmware::ArduPilot, mav_type::QUADROTOR, &wire, v.items());
+    let v = vehicle(Firmware::ArduPilot, now);
+    let op = Operation::Upload(wire.clone());
+    let mut net = net_for(v, op, FaultConfig::default(), now);
+    run(&mut net).unwrap();
+    let held = net.vehicles[0].items();
+    assert_eq!(held[1].frame, frame::GLOBAL_TERRAIN_ALT);
+    let r = verify::compare(Firmware::ArduPilot, mav_type::QUADROTOR, &wire, held);
     assert!(r.verified(), "{}", r.describe());
     // NaN yaw read back as 0 is reported as normalized.
     assert!(r.normalized.iter().any(|n| n.field == "param4"));
@@ -302,27 +225,25 @@ fn ardupilot_takes_terrain_frame_and_reads_it_back_plain() {
 
 #[test]
 fn ardupilot_boot_refusal_is_waited_out() {
-    let mut net = Net::new(FaultConfig::default());
+    let now = Instant::now();
     let mut cfg = VehicleConfig::new(Firmware::ArduPilot);
     cfg.boot_busy = Duration::from_secs(4);
-    let mut v = SimVehicle::new(cfg, net.now);
+    let v = SimVehicle::new(cfg, now);
     let wire = mission(Firmware::ArduPilot, 5, AltFrame::Relative).to_wire_items();
-    let mut t = net.transfer(Operation::Upload(wire.clone()));
-    assert_eq!(
-        net.run(&mut t, &mut v),
-        Ok(Outcome::Uploaded { count: wire.len() })
-    );
+    let op = Operation::Upload(wire.clone());
+    let mut net = net_for(v, op, FaultConfig::default(), now);
+    assert_eq!(run(&mut net), Ok(Outcome::Uploaded { count: wire.len() }));
 }
 
 #[test]
 fn too_many_items_is_no_space_after_retries() {
-    let mut net = Net::new(FaultConfig::default());
+    let now = Instant::now();
     let mut cfg = VehicleConfig::new(Firmware::Px4);
     cfg.capacity = 10;
-    let mut v = SimVehicle::new(cfg, net.now);
+    let v = SimVehicle::new(cfg, now);
     let wire = mission(Firmware::Px4, 20, AltFrame::Relative).to_wire_items();
-    let mut t = net.transfer(Operation::Upload(wire));
-    let e = net.run(&mut t, &mut v).unwrap_err();
+    let mut net = net_for(v, Operation::Upload(wire), FaultConfig::default(), now);
+    let e = run(&mut net).unwrap_err();
     assert!(e.to_string().contains("no space"), "{e}");
 }
 
@@ -452,46 +373,32 @@ fn messages_from_other_systems_or_mission_types_are_ignored() {
 
 #[test]
 fn second_upload_in_the_middle_wins() {
-    let mut net = Net::new(FaultConfig {
+    let faults = FaultConfig {
         loss: 0.1,
         duplicate: 0.1,
         reorder: true,
         seed: 9,
-    });
-    let mut v = vehicle(Firmware::ArduPilot, net.now);
+    };
+    let now = Instant::now();
     let first = mission(Firmware::ArduPilot, 30, AltFrame::Relative).to_wire_items();
     let second = mission(Firmware::ArduPilot, 12, AltFrame::Terrain).to_wire_items();
     // Run the first upload for a while, then abandon it for the second.
-    let mut t = net.transfer(Operation::Upload(first));
-    let stop = net.now + Duration::from_millis(300);
-    while net.now < stop {
-        while let Some(m) = t.poll_transmit() {
-            net.send(true, m);
-        }
-        let Some((&(at, k), _)) = net.in_flight.iter().next() else {
-            break;
-        };
-        net.now = net.now.max(at);
-        let (to_vehicle, m) = net.in_flight.remove(&(at, k)).unwrap();
-        if to_vehicle {
-            for a in v.handle(net.now, GCS, &m) {
-                net.send(false, a);
-            }
-        } else {
-            t.handle(net.now, VEHICLE, &m);
-        }
-    }
-    assert!(v.is_receiving(), "first upload should be in progress");
-    drop(t);
-    let mut t = net.transfer(Operation::Upload(second.clone()));
+    let v = vehicle(Firmware::ArduPilot, now);
+    let mut net = net_for(v, Operation::Upload(first), faults, now);
+    net.run_until(Duration::from_millis(300), |_| false);
+    assert!(
+        net.vehicles[0].is_receiving(),
+        "first upload should be in progress"
+    );
+    restart(&mut net, Operation::Upload(second.clone()));
     assert_eq!(
-        net.run(&mut t, &mut v),
+        run(&mut net),
         Ok(Outcome::Uploaded {
             count: second.len()
         })
     );
-    let mut t = net.transfer(Operation::Download);
-    let Ok(Outcome::Downloaded(back)) = net.run(&mut t, &mut v) else {
+    restart(&mut net, Operation::Download);
+    let Ok(Outcome::Downloaded(back)) = run(&mut net) else {
         panic!("download failed");
     };
     assert!(verify::compare(Firmware::ArduPilot, mav_type::QUADROTOR, &second, &back).verified());
@@ -499,17 +406,18 @@ fn second_upload_in_the_middle_wins() {
 
 #[test]
 fn clear_then_download_is_empty() {
-    let mut net = Net::new(FaultConfig {
+    let faults = FaultConfig {
         loss: 0.3,
         seed: 5,
         ..FaultConfig::default()
-    });
-    let mut v = vehicle(Firmware::ArduPilot, net.now);
+    };
+    let now = Instant::now();
+    let mut v = vehicle(Firmware::ArduPilot, now);
     v.set_items(mission(Firmware::ArduPilot, 4, AltFrame::Relative).to_wire_items());
-    let mut t = net.transfer(Operation::Clear);
-    assert_eq!(net.run(&mut t, &mut v), Ok(Outcome::Cleared));
-    let mut t = net.transfer(Operation::Download);
-    assert_eq!(net.run(&mut t, &mut v), Ok(Outcome::Downloaded(vec![])));
+    let mut net = net_for(v, Operation::Clear, faults, now);
+    assert_eq!(run(&mut net), Ok(Outcome::Cleared));
+    restart(&mut net, Operation::Download);
+    assert_eq!(run(&mut net), Ok(Outcome::Downloaded(vec![])));
 }
 
 #[test]
@@ -534,7 +442,8 @@ fn download_of_legacy_answers_is_accepted() {
                 ),
                 m => m,
             };
-            for a in v.handle(now, GCS, &m) {
+            v.handle(now, GCS, &m);
+            while let Some(a) = v.poll_transmit() {
                 t.handle(now, VEHICLE, &a);
             }
         }

@@ -186,15 +186,24 @@ impl<G: Machine> SimNet<G> {
     }
 
     /// Step until `done(&mut ground)` says so, checked before every step. False when
-    /// `limit` of simulated time passed first or nothing was pending any more.
+    /// `limit` of simulated time passed first (the clock then stands at the limit,
+    /// nothing later processed) or nothing was pending any more.
     pub fn run_until(&mut self, limit: Duration, mut done: impl FnMut(&mut G) -> bool) -> bool {
         let end = self.now + limit;
         loop {
             if done(&mut self.ground) {
                 return true;
             }
-            if self.now > end || !self.step() {
-                return false;
+            self.flush();
+            match self.next_event() {
+                Some(t) if t <= end => {
+                    self.step();
+                }
+                Some(_) => {
+                    self.now = end;
+                    return false;
+                }
+                None => return false,
             }
         }
     }
