@@ -16,8 +16,8 @@ use tokio::sync::{mpsc, oneshot, watch};
 use tokio::task::JoinHandle;
 
 use super::address::LinkAddress;
-pub use super::endpoint::{GCS, Vehicle};
 use super::endpoint::{DiscoveryError, Endpoint, EndpointConfig, EndpointError, EndpointEvent};
+pub use super::endpoint::{GCS, Vehicle};
 use super::protocol::{Event, Operation, Outcome, ProtocolError, Timing};
 use super::signing::SigningKey;
 use super::verify::{self, VerifyReport};

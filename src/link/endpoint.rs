@@ -159,7 +159,9 @@ struct Candidate {
 #[derive(Debug)]
 enum Phase {
     /// No vehicle heard yet; give up at `deadline`.
-    Listening { deadline: Instant },
+    Listening {
+        deadline: Instant,
+    },
     /// A vehicle heard; still listening for others until `window_end`.
     Choosing {
         chosen: Candidate,

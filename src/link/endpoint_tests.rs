@@ -260,11 +260,7 @@ fn lost_heartbeats_delay_discovery_by_whole_periods() {
 #[test]
 fn two_vehicles_without_a_target_system_is_an_error_naming_both() {
     let vehicles = [(Firmware::ArduPilot, 3), (Firmware::ArduPilot, 7)];
-    let mut n = net_with(
-        EndpointConfig::default(),
-        &vehicles,
-        FaultConfig::default(),
-    );
+    let mut n = net_with(EndpointConfig::default(), &vehicles, FaultConfig::default());
     let e = discover(&mut n).unwrap_err();
     assert_eq!(
         e,
@@ -289,7 +285,10 @@ fn with_a_target_system_the_chosen_vehicle_gets_the_mission() {
     let sent = n.ground.upload(&mission(Firmware::Px4, 6), now).unwrap();
     assert_eq!(finish(&mut n), Ok(Outcome::Uploaded { count: 6 }));
     assert_eq!(n.vehicles[1].items().len(), sent.len());
-    assert!(n.vehicles[0].items().is_empty(), "the other vehicle untouched");
+    assert!(
+        n.vehicles[0].items().is_empty(),
+        "the other vehicle untouched"
+    );
     // The other vehicle is reported once it is heard after discovery.
     events_until(&mut n, Duration::from_secs(3), |e| {
         *e == EndpointEvent::OtherVehicle(3)
@@ -408,9 +407,11 @@ fn cancel_mid_upload(firmware: Firmware) -> (Vec<MissionItem>, Vec<MissionItem>)
     discover(&mut n).unwrap();
     let now = n.now;
     n.ground.upload(&mission(firmware, 30), now).unwrap();
-    events_until(&mut n, Duration::from_secs(30), |e| {
-        matches!(e, EndpointEvent::Progress { done, .. } if *done >= 5)
-    });
+    events_until(
+        &mut n,
+        Duration::from_secs(30),
+        |e| matches!(e, EndpointEvent::Progress { done, .. } if *done >= 5),
+    );
     assert!(n.vehicles[0].is_receiving());
     n.ground.cancel();
     assert!(matches!(
@@ -422,7 +423,10 @@ fn cancel_mid_upload(firmware: Firmware) -> (Vec<MissionItem>, Vec<MissionItem>)
     assert!(!n.ground.is_busy());
     // Two one-way delays later the vehicle has heard the cancel.
     n.run_until(ms(100), |_| false);
-    assert!(!n.vehicles[0].is_receiving(), "{firmware:?} still receiving");
+    assert!(
+        !n.vehicles[0].is_receiving(),
+        "{firmware:?} still receiving"
+    );
     let now = n.now;
     n.ground.start(Operation::Download, now).unwrap();
     let Ok(Outcome::Downloaded(back)) = finish(&mut n) else {

@@ -421,10 +421,14 @@ mod tests {
             AltFrame::Relative,
             [0.0; 4],
         ));
-        px4.items
-            .push(MissionItem::command_only(cmd::DO_JUMP, [1.0, 2.0, 0.0, 0.0]));
-        px4.items
-            .push(MissionItem::command_only(cmd::DO_JUMP, [-1.0, 2.0, 0.0, 0.0]));
+        px4.items.push(MissionItem::command_only(
+            cmd::DO_JUMP,
+            [1.0, 2.0, 0.0, 0.0],
+        ));
+        px4.items.push(MissionItem::command_only(
+            cmd::DO_JUMP,
+            [-1.0, 2.0, 0.0, 0.0],
+        ));
         let ap = px4.for_firmware(Firmware::ArduPilot);
         assert_eq!(ap.firmware, Firmware::ArduPilot);
         assert_eq!(ap.items[3].params, [2.0, 2.0, 0.0, 0.0]);

@@ -649,4 +649,3 @@ mod tests {
         assert!(!v.is_receiving());
     }
 }
-
