@@ -648,4 +648,28 @@ mod tests {
         ));
         assert!(!v.is_receiving());
     }
+
+    #[test]
+    fn a_cancel_stops_the_upload_only_from_the_ground_station_uploading() {
+        let now = Instant::now();
+        let mut v = SimVehicle::new(VehicleConfig::new(Firmware::Px4), now);
+        answers(&mut v, now, &count_msg(3));
+        let cancel = MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: 1,
+            target_component: 1,
+            mavtype: MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        });
+        let other = Peer {
+            system: 254,
+            component: 190,
+        };
+        v.handle(now, other, &cancel);
+        assert!(v.is_receiving(), "another ground station cannot cancel");
+        assert!(answers(&mut v, now, &cancel).is_empty());
+        assert!(!v.is_receiving());
+        // No re-request follows a cancelled upload.
+        assert!(wake(&mut v, now + Duration::from_secs(2)).is_empty());
+    }
 }
