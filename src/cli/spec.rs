@@ -245,6 +245,25 @@ pub fn job(spec: Option<&Path>, flags: PlanOptions) -> Result<Job, Failure> {
         None => PlanOptions::default(),
     };
     let o = merged(flags, spec);
+    // Every required key that is missing, named at once.
+    let missing: Vec<String> = [
+        ("dem", o.dem.is_none()),
+        ("start", o.start.is_none()),
+        ("direction", o.direction.is_none()),
+        ("goal", o.goal.is_none()),
+        ("clearance", o.clearance.is_none()),
+        ("ceiling", o.ceiling.is_none()),
+    ]
+    .iter()
+    .filter(|(_, gone)| *gone)
+    .map(|(k, _)| format!("--{k} (`{k}` in a spec)"))
+    .collect();
+    if !missing.is_empty() {
+        return Err(Failure::msg(
+            Exit::Usage,
+            format!("missing {}", missing.join(", ")),
+        ));
+    }
     let mut r = MissionRequest::new(
         point(o.start.as_ref(), "start")?,
         point(o.direction.as_ref(), "direction")?,

@@ -48,11 +48,11 @@ pub mod frame {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AltFrame {
-    /// Metres above mean sea level (MAV_FRAME_GLOBAL[_INT]).
+    /// Metres above mean sea level (`MAV_FRAME_GLOBAL[_INT]`).
     Amsl,
-    /// Metres above the home position (MAV_FRAME_GLOBAL_RELATIVE_ALT[_INT]).
+    /// Metres above the home position (`MAV_FRAME_GLOBAL_RELATIVE_ALT[_INT]`).
     Relative,
-    /// Metres above the terrain under the vehicle (MAV_FRAME_GLOBAL_TERRAIN_ALT[_INT]).
+    /// Metres above the terrain under the vehicle (`MAV_FRAME_GLOBAL_TERRAIN_ALT[_INT]`).
     Terrain,
 }
 
