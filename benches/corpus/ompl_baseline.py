@@ -1,0 +1,265 @@
+#!/usr/bin/env python3
+"""OMPL baseline for the mission corpus: BIT* in 3-D over the DEM (issue #10 item 7).
+
+For each spec: a 3-D RealVectorStateSpace in the DEM's metric frame (demgrid.py: the
+DEM's own grid when it is projected, its UTM zone when geographic); a state is valid
+when the bilinear terrain under it is known and z >= terrain + clearance and
+z <= ceiling (voids and the world outside the DEM are invalid). Motions are checked
+at points at most half a DEM cell apart, vectorized with numpy. The objective is path
+length.
+
+Start: above the start at the take-off height mavplan uses (ground + max(takeoff_agl,
+clearance)). Goal: above the goal at any valid altitude up to the ceiling (a set of
+goal states, clearance/2 apart), since the mission's goal altitude is the route's.
+OMPL ignores the turn radius, the direction point, the climb limits and the lateral
+margin (unless --lateral-margin is given): its length is a lower bound for mavplan's.
+
+Lengths are 3-D, in the metric frame's metres. Time to first solution is wall time
+from solve() to OMPL's first solution callback.
+
+    python3 benches/corpus/ompl_baseline.py [--time-limit 30] [--out FILE] [SPEC...]
+
+Never run in CI: the committed ompl_results.json is the data the runner reads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+import demgrid
+
+HERE = Path(__file__).resolve().parent
+
+
+def dem_name_of(spec_path: Path, spec: dict) -> str:
+    file = (spec_path.parent / spec["dem"]).resolve().name
+    for name, f in demgrid.DEMS.items():
+        if f == file:
+            return name
+    raise SystemExit(f"{spec_path}: {file} is not a shipped DEM")
+
+
+def takeoff_agl_m(spec: dict) -> float:
+    default = 30.0 if spec.get("vehicle", "fixed-wing") == "multirotor" else 60.0
+    return max(spec.get("takeoff_agl", default), spec["clearance"])
+
+
+class Terrain:
+    """Validity of states and straight motions against one spec's limits."""
+
+    def __init__(self, grid: demgrid.MetricGrid, clearance: float, ceiling: float,
+                 lateral_margin: float):
+        self.g = grid
+        self.clearance = clearance
+        self.ceiling = ceiling
+        self.step = grid.cell_m / 2
+        h = grid.h
+        if lateral_margin > 0:
+            from scipy import ndimage
+
+            r = int(math.ceil(lateral_margin / grid.cell_m))
+            y, x = np.mgrid[-r:r + 1, -r:r + 1]
+            k = x * x + y * y <= r * r
+            h = ndimage.maximum_filter(np.where(np.isnan(h), np.inf, h), footprint=k,
+                                       mode="constant", cval=np.inf)
+            h = np.where(np.isfinite(h), h, np.nan)
+            self.g = demgrid.MetricGrid(grid.name, grid.path, grid.srs, grid.x0, grid.y0,
+                                        grid.cell_m, h)
+
+    def ok(self, x, y, z) -> np.ndarray:
+        ground = self.g.sample(x, y)
+        with np.errstate(invalid="ignore"):
+            return (~np.isnan(ground)) & (z >= ground + self.clearance) & (z <= self.ceiling)
+
+    def state_ok(self, s) -> bool:
+        # One state: the same bilinear rule as demgrid.bilinear, in plain Python (numpy's
+        # per-call overhead dominates for single points, and BIT* asks for many).
+        z = s[2]
+        if z > self.ceiling:
+            return False
+        g = self.g
+        h = g.h
+        rows, cols = h.shape
+        fx = (s[0] - g.x0) / g.cell_m - 0.5
+        fy = (g.y0 - s[1]) / g.cell_m - 0.5
+        if not (-0.5 <= fx <= cols - 0.5 and -0.5 <= fy <= rows - 0.5):
+            return False
+        fx = min(max(fx, 0.0), cols - 1.0)
+        fy = min(max(fy, 0.0), rows - 1.0)
+        x0 = min(int(fx), cols - 2)
+        y0 = min(int(fy), rows - 2)
+        tx = fx - x0
+        ty = fy - y0
+        ground = 0.0
+        for w, r, c in (((1 - tx) * (1 - ty), y0, x0), (tx * (1 - ty), y0, x0 + 1),
+                        ((1 - tx) * ty, y0 + 1, x0), (tx * ty, y0 + 1, x0 + 1)):
+            if w > 0:
+                v = h[r, c]
+                if v != v:  # NaN: a void or outside carries weight
+                    return False
+                ground += w * v
+        return bool(z >= ground + self.clearance)
+
+    def motion_ok(self, a, b) -> bool:
+        d = math.dist((a[0], a[1], a[2]), (b[0], b[1], b[2]))
+        n = max(2, int(math.ceil(d / self.step)) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        return bool(self.ok(a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t,
+                            a[2] + (b[2] - a[2]) * t).all())
+
+
+def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float) -> dict:
+    spec = tomllib.loads(spec_path.read_text())
+    name = dem_name_of(spec_path, spec)
+    grid = demgrid.load(name)
+    clearance = float(spec["clearance"])
+    ceiling = float(spec["ceiling"])
+    terrain = Terrain(grid, clearance, ceiling, lateral_margin)
+
+    def lonlat(key):
+        lat, lon = map(float, spec[key].split(","))
+        return [lon, lat]
+
+    sg = grid.from_wgs84(np.array([lonlat("start"), lonlat("goal")]))
+    ground = grid.sample(sg[:, 0], sg[:, 1])
+    start_z = float(ground[0]) + takeoff_agl_m(spec)
+
+    space = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    rows, cols = grid.h.shape
+    lo = [grid.x0, grid.y0 - rows * grid.cell_m, float(np.nanmin(grid.h)) + clearance]
+    hi = [grid.x0 + cols * grid.cell_m, grid.y0, ceiling]
+    for i in range(3):
+        bounds.setLow(i, lo[i])
+        bounds.setHigh(i, hi[i])
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(terrain.state_ok)
+
+    class Motion(ob.MotionValidator):
+        def checkMotion(self, a, b, *rest):
+            return terrain.motion_ok(a, b)
+
+    motion = Motion(si)
+    si.setMotionValidator(motion)
+    # Also for OMPL's own interpolating checks (path simplification, if ever used).
+    extent = math.dist(lo, hi)
+    si.setStateValidityCheckingResolution(terrain.step / extent)
+    si.setup()
+
+    result = dict(spec=spec_path.name, dem=name, time_limit_s=time_limit_s, seed=seed,
+                  lateral_margin_m=lateral_margin, solved=False, length_m=None,
+                  first_solution_s=None, start_z_m=round(start_z, 2))
+    start = space.allocState()
+    for i, v in enumerate((sg[0, 0], sg[0, 1], start_z)):
+        start[i] = float(v)
+    if not terrain.state_ok(start):
+        result["error"] = "start state invalid"
+        return result
+    goal = ob.GoalStates(si)
+    z = float(ground[1]) + clearance
+    n_goals = 0
+    while z <= ceiling + 1e-9:
+        g = space.allocState()
+        for i, v in enumerate((sg[1, 0], sg[1, 1], z)):
+            g[i] = float(v)
+        if terrain.state_ok(g):
+            goal.addState(g)
+            n_goals += 1
+        z += clearance / 2
+    if n_goals == 0:
+        result["error"] = "no valid goal state"
+        return result
+    pdef = ob.ProblemDefinition(si)
+    pdef.addStartState(start)
+    pdef.setGoal(goal)
+    pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    planner = og.BITstar(si)
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+    # Time to first solution: the termination condition, which BIT* polls every
+    # iteration, notes when its best cost first becomes finite. (This OMPL's Python
+    # bindings take no Python intermediate-solution callback.)
+    t0 = time.perf_counter()
+    first = [None]
+
+    def stop() -> bool:
+        now = time.perf_counter() - t0
+        if first[0] is None and math.isfinite(planner.bestCost().value()):
+            first[0] = now
+        return now >= time_limit_s
+
+    t0 = time.perf_counter()
+    status = planner.solve(ob.PlannerTerminationCondition(stop))
+    wall = time.perf_counter() - t0
+    result["wall_s"] = round(wall, 3)
+    result["status"] = str(status)
+    if pdef.hasExactSolution():
+        path = pdef.getSolutionPath()
+        bitstar_len = path.length()
+        # BIT*'s answer within the time limit, then OMPL's own shortcutting with the same
+        # motion check: the shorter, the tighter the lower bound.
+        og.PathSimplifier(si).simplifyMax(path)
+        pts = [[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())]
+        # Re-check the answer with our own motion check (OMPL's may be approximate).
+        assert all(terrain.motion_ok(a, b) for a, b in zip(pts, pts[1:]))
+        result.update(solved=True, length_m=round(path.length(), 1),
+                      bitstar_length_m=round(bitstar_len, 1),
+                      first_solution_s=None if first[0] is None else round(first[0], 4),
+                      vertices=len(pts),
+                      path_xyz=[[round(v, 1) for v in p] for p in pts])
+    return result
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("specs", nargs="*", type=Path)
+    ap.add_argument("--time-limit", type=float, default=30.0, help="seconds per mission")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--lateral-margin", type=float, default=0.0,
+                    help="m; 0 = the issue's definition (ground under the point)")
+    ap.add_argument("--out", type=Path, default=HERE / "ompl_results.json")
+    args = ap.parse_args()
+    specs = args.specs or sorted((HERE / "missions").glob("*.toml"))
+    ou.setLogLevel(ou.LOG_WARN)
+    ou.RNG.setSeed(args.seed)  # once, before any sampling (OMPL refuses it later)
+    # Missions already in --out at the same settings are kept (the runs are long).
+    done = {}
+    if args.out.exists():
+        old = json.loads(args.out.read_text())
+        done = {r["spec"]: r for r in old.get("results", [])
+                if r["time_limit_s"] == args.time_limit and r["seed"] == args.seed
+                and r["lateral_margin_m"] == args.lateral_margin}
+    results = []
+    for p in specs:
+        r = done.get(p.name) or solve(p, args.time_limit, args.seed, args.lateral_margin)
+        results.append(r)
+        print(f"{p.name}: solved={r['solved']} length_m={r['length_m']} "
+              f"first={r['first_solution_s']}", flush=True)
+        doc = dict(
+            command="python3 benches/corpus/ompl_baseline.py " + " ".join(sys.argv[1:]),
+            ompl="2.0.1", planner="BITstar (defaults)", objective="path length",
+            validity="z >= bilinear terrain + clearance, z <= ceiling; voids/outside invalid",
+            motion_step="half a DEM cell", results=sorted(
+                {r["spec"]: r for r in list(done.values()) + results}.values(),
+                key=lambda r: r["spec"]))
+        args.out.write_text(json.dumps(doc, indent=1) + "\n")
+    sys.stdout.flush()
+    # nanobind reports the planner objects still alive at exit as leaks; skip that noise.
+    os._exit(0)
+
+
+if __name__ == "__main__":
+    main()
