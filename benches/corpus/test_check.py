@@ -1,0 +1,114 @@
+#!/usr/bin/env python3
+"""Hand-worked checks of the corpus instrument (check.py, demgrid.py).
+
+    python3 benches/corpus/test_check.py     (needs numpy and GDAL's CLI tools)
+
+Not part of `cargo test` or CI: the instrument is a benchmark tool.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+import check
+import demgrid
+
+
+def synthetic_dem(tmp: Path, values: list[list[float]], cell: float = 10.0,
+                  x0: float = 500000.0, y0: float = 4000000.0) -> Path:
+    """A UTM 11N GeoTIFF with the given rows of heights (-9999 = nodata)."""
+    asc = tmp / "dem.asc"
+    rows = len(values)
+    body = "\n".join(" ".join(str(v) for v in r) for r in values)
+    asc.write_text(f"ncols {len(values[0])}\nnrows {rows}\nxllcorner {x0}\n"
+                   f"yllcorner {y0 - rows * cell}\ncellsize {cell}\nNODATA_value -9999\n{body}\n")
+    tif = tmp / "dem.tif"
+    subprocess.run(["gdal_translate", "-q", "-a_srs", "EPSG:32611", str(asc), str(tif)], check=True)
+    return tif
+
+
+def test_fillet_right_angle() -> None:
+    # (0,0) -> (1000,0) -> (1000,1000) with R = 100: the turn starts R tan(45 deg) = 100 m
+    # before the corner, so 900 m straight, a quarter circle about (900, 100), 900 m straight.
+    pts = np.array([[0.0, 0.0], [1000.0, 0.0], [1000.0, 1000.0]])
+    path = check.flown_path(pts, np.array([100.0, 100.0, 100.0]), 100.0, 5.0)
+    seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+    expected = 900 + math.pi / 2 * 100 + 900
+    assert abs(seg.sum() - expected) < 0.1, seg.sum()
+    on_arc = (path[:, 0] > 900 + 1e-6) & (path[:, 1] < 100 - 1e-6)
+    r = np.hypot(path[on_arc, 0] - 900, path[on_arc, 1] - 100)
+    assert on_arc.sum() > 10 and np.allclose(r, 100, atol=1e-6)
+    # Nothing of the path comes nearer the corner than the arc's midpoint: 100 (sqrt 2 - 1).
+    d = np.hypot(path[:, 0] - 1000, path[:, 1])
+    assert abs(d.min() - 100 * (math.sqrt(2) - 1)) < 0.1
+
+
+def test_fillet_short_legs_shrink_the_radius() -> None:
+    # Legs of 100 m and a 90 degree turn at R = 100: the tangent distance is cut to 50 m.
+    pts = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]])
+    path = check.flown_path(pts, np.zeros(3), 100.0, 1.0)
+    seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+    assert abs(seg.sum() - (50 + math.pi / 2 * 50 + 50)) < 0.05, seg.sum()
+
+
+def test_native_bilinear_and_voids() -> None:
+    with tempfile.TemporaryDirectory() as t:
+        tif = synthetic_dem(Path(t), [[0, 10, 20], [30, 40, 50], [60, 70, -9999]])
+        dem = check.NativeDem(tif)
+        # Pixel (c, r) holds 10 c + 30 r; bilinear is exact for that plane between centres.
+        px = np.array([0.5, 1.0, 1.5, 1.25, 0.2])
+        py = np.array([0.5, 1.0, 1.5, 0.75, 0.2])
+        v = dem.bilinear(px, py)
+        assert np.allclose(v[:3], [0, 20, 40]), v
+        assert abs(v[3] - (10 * 0.75 + 30 * 0.25)) < 1e-9
+        assert v[4] == 0  # the outer half pixel holds the edge value
+        # Next to the void (pixel 2,2) with weight on it: unknown; outside: unknown.
+        v = dem.bilinear(np.array([2.2, 3.5]), np.array([2.2, 1.0]))
+        assert np.isnan(v).all(), v
+
+
+def test_check_on_a_flat_dem() -> None:
+    with tempfile.TemporaryDirectory() as t:
+        tmp = Path(t)
+        cell = 10.0
+        rows = [[100.0] * 60 for _ in range(60)]
+        rows[30][40] = 130.0  # one 30 m mast, 10 m right of the track at y = 4 000 000 - 295
+        tif = synthetic_dem(tmp, rows, cell)
+        h, info = demgrid.read_native(tif)
+        gt = info["geoTransform"]
+        grid = demgrid.MetricGrid("synthetic", tif, "EPSG:32611", gt[0], gt[3], cell, h)
+        native = check.NativeDem(tif)
+        native.cell_m = cell
+        # Home at (500 050, 3 999 705), take-off to 50 m relative, one leg east at 150 m AMSL.
+        ll = grid.to_wgs84(np.array([[500050.0, 3999705.0], [500550.0, 3999705.0]]))
+        wpl = tmp / "m.waypoints"
+        wpl.write_text("QGC WPL 110\n"
+                       f"0\t1\t0\t16\t0\t0\t0\t0\t{ll[0,1]:.8f}\t{ll[0,0]:.8f}\t100.0\t1\n"
+                       f"1\t0\t3\t22\t0\t0\t0\t0\t{ll[0,1]:.8f}\t{ll[0,0]:.8f}\t50.0\t1\n"
+                       f"2\t0\t3\t16\t0\t0\t0\t0\t{ll[1,1]:.8f}\t{ll[1,0]:.8f}\t50.0\t1\n")
+        kw = dict(clearance=40.0, ceiling=200.0, turn_radius=50.0, fixed_wing=False,
+                  start_z=150.0)
+        # Without a lateral margin the mast (centre 10 m off the track, bilinear to zero at
+        # 10 m) is not under the track: 50 m of clearance.
+        r = check.check_mission(wpl, grid, native, lateral_margin=0.0, **kw)
+        assert abs(r["min_clearance_m"] - 50.0) < 1e-3, r
+        assert abs(r["length_m"] - 500.0) < 0.01, r
+        # With a 20 m margin the mast top (130 m) counts: 150 - 130 = 20 m, 20 m short.
+        r = check.check_mission(wpl, grid, native, lateral_margin=20.0, **kw)
+        assert abs(r["min_clearance_m"] - 20.0) < 1e-3, r
+        assert abs(r["margin_m"] + 20.0) < 1e-3
+
+
+if __name__ == "__main__":
+    n = 0
+    for name, f in list(globals().items()):
+        if name.startswith("test_"):
+            f()
+            n += 1
+            print(f"ok {name}")
+    print(f"{n} passed, 0 failed")
