@@ -161,7 +161,7 @@ def draw_mission(dem: Dem, prof: dict, kind: str, rng: np.random.Generator):
         t = np.array(g.xy_of(*g_rc), dtype=float)
         d = float(np.hypot(*(t - s)))
         if not (prof["sep"][0] * dem.diag_m <= d <= prof["sep"][1] * dem.diag_m):
-            why[159] += 1
+            why["separation"] += 1
             continue
         hs, hg = float(g.h[s_rc]), float(g.h[g_rc])
         floor_ground = max(hs, hg)
@@ -170,12 +170,12 @@ def draw_mission(dem: Dem, prof: dict, kind: str, rng: np.random.Generator):
         # valley slice can fly: 1.5 clearances above the higher floor, so the line needs
         # an altitude at least 1.5 clearances above any skeleton_alt guess below.
         if ridge < floor_ground + 1.5 * clearance:
-            why[166] += 1
+            why["no ridge on the line"] += 1
             continue
         skel = round_up(floor_ground + clearance + rng.uniform(0.1, 0.4) * clearance)
         if kind == "over":
             if not math.isfinite(ridge):
-                why[170] += 1
+                why["void on the line"] += 1
                 continue  # a void on the line: nothing to fly over
             ceiling = round_up(ridge + clearance + rng.uniform(0.3, 1.0) * clearance)
             c_lo = None
@@ -184,25 +184,31 @@ def draw_mission(dem: Dem, prof: dict, kind: str, rng: np.random.Generator):
             hi = min(line_block, np.nanmax(g.h) + clearance) - 0.25 * clearance
             c_lo = dem.lowest_connecting(s_rc, g_rc, clearance, hi)
             if c_lo is None:
-                why[178] += 1
+                why["not connected below the line"] += 1
                 continue
             lo = max(c_lo + 0.25 * clearance, skel + 0.5 * clearance)
             if lo > hi:
-                why[181] += 1
+                why["no ceiling between"] += 1
                 continue
             ceiling = math.floor(rng.uniform(lo, hi) / 10) * 10
             if ceiling < lo or not dem.connected(s_rc, g_rc, ceiling, clearance):
-                why[184] += 1
+                why["not connected at the ceiling"] += 1
                 continue
         if skel >= ceiling:
-            why[186] += 1
+            why["skeleton_alt above the ceiling"] += 1
+            continue
+        # The take-off climbs straight up to max(takeoff_agl, clearance) above the start
+        # (mavplan's defaults: 60 m fixed wing, 30 m multirotor): under the ceiling too.
+        takeoff = max(60.0 if prof["vehicle"] == "fixed-wing" else 30.0, clearance)
+        if hs + takeoff + 5.0 > ceiling:
+            why["take-off above the ceiling"] += 1
             continue
         # Room to turn after take-off and to loiter at the goal, under the ceiling.
         if dem.disc_max(s, turn) + clearance > ceiling:
-            why[189] += 1
+            why["no room to turn at the start"] += 1
             continue
         if dem.disc_max(t, loiter_m + LATERAL_MARGIN_M) + clearance > ceiling:
-            why[191] += 1
+            why["no room to loiter at the goal"] += 1
             continue
         # The direction point: towards the goal within +-60 degrees, a few hundred metres
         # out, on a leg flyable at the valley slice if possible, else under the ceiling.
@@ -219,7 +225,7 @@ def draw_mission(dem: Dem, prof: dict, kind: str, rng: np.random.Generator):
             if best is None and top + clearance <= ceiling:
                 best = p
         if best is None:
-            why[207] += 1
+            why["no direction point"] += 1
             continue
         return dict(kind=kind, start=s, goal=t, direction=best, clearance=clearance,
                     turn_radius=turn, skeleton_alt=skel, ceiling=float(ceiling),

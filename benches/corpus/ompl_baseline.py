@@ -25,6 +25,7 @@ Never run in CI: the committed ompl_results.json is the data the runner reads.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -41,6 +42,10 @@ from ompl import util as ou
 import demgrid
 
 HERE = Path(__file__).resolve().parent
+
+
+def spec_sha256(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()[:16]
 
 
 def dem_name_of(spec_path: Path, spec: dict) -> str:
@@ -159,7 +164,7 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     si.setStateValidityCheckingResolution(terrain.step / extent)
     si.setup()
 
-    result = dict(spec=spec_path.name, dem=name, time_limit_s=time_limit_s, seed=seed,
+    result = dict(spec=spec_path.name, spec_sha256=spec_sha256(spec_path), dem=name, time_limit_s=time_limit_s, seed=seed,
                   lateral_margin_m=lateral_margin, solved=False, length_m=None,
                   first_solution_s=None, start_z_m=round(start_z, 2))
     start = space.allocState()
@@ -235,25 +240,32 @@ def main() -> None:
     specs = args.specs or sorted((HERE / "missions").glob("*.toml"))
     ou.setLogLevel(ou.LOG_WARN)
     ou.RNG.setSeed(args.seed)  # once, before any sampling (OMPL refuses it later)
-    # Missions already in --out at the same settings are kept (the runs are long).
+    # Missions already in --out at the same settings, from the same spec text, are kept
+    # (the runs are long); the others of the file stay as they are.
     done = {}
+    command = "python3 benches/corpus/ompl_baseline.py " + " ".join(sys.argv[1:])
+    commands = [command]
     if args.out.exists():
         old = json.loads(args.out.read_text())
-        done = {r["spec"]: r for r in old.get("results", [])
-                if r["time_limit_s"] == args.time_limit and r["seed"] == args.seed
-                and r["lateral_margin_m"] == args.lateral_margin}
+        done = {r["spec"]: r for r in old.get("results", [])}
+        prior = old.get("commands") or [old["command"]]
+        commands = prior + ([command] if command not in prior else [])
     results = []
     for p in specs:
-        r = done.get(p.name) or solve(p, args.time_limit, args.seed, args.lateral_margin)
+        r = done.get(p.name)
+        if not (r and r["time_limit_s"] == args.time_limit and r["seed"] == args.seed
+                and r["lateral_margin_m"] == args.lateral_margin
+                and r.get("spec_sha256") == spec_sha256(p)):
+            r = solve(p, args.time_limit, args.seed, args.lateral_margin)
         results.append(r)
         print(f"{p.name}: solved={r['solved']} length_m={r['length_m']} "
               f"first={r['first_solution_s']}", flush=True)
         doc = dict(
-            command="python3 benches/corpus/ompl_baseline.py " + " ".join(sys.argv[1:]),
+            commands=commands,  # every command that wrote results into this file, in order
             ompl="2.0.1", planner="BITstar (defaults)", objective="path length",
             validity="z >= bilinear terrain + clearance, z <= ceiling; voids/outside invalid",
             motion_step="half a DEM cell", results=sorted(
-                {r["spec"]: r for r in list(done.values()) + results}.values(),
+                ({**done, **{r["spec"]: r for r in results}}).values(),
                 key=lambda r: r["spec"]))
         args.out.write_text(json.dumps(doc, indent=1) + "\n")
     sys.stdout.flush()
