@@ -41,17 +41,20 @@ REPO = HERE.parent.parent
 TOLERANCE_M = 0.5  # the check passes a mission whose worst sample is this close
 
 
-def spec_without_skeleton_alt(spec_path: Path, tmp: Path) -> Path:
-    """The spec as a user without a slice guess would write it (dem made absolute)."""
+def spec_copy(spec_path: Path, tmp: Path, skeleton_alt: float | None, tag: str) -> Path:
+    """The spec with skeleton_alt replaced (or removed when None), dem made absolute."""
     out = []
     for line in spec_path.read_text().splitlines():
         if re.match(r"\s*skeleton_alt\s*=", line):
+            if skeleton_alt is not None:
+                out.append(f"skeleton_alt = {skeleton_alt:.1f}")
             continue
         m = re.match(r'\s*dem\s*=\s*"(.*)"', line)
         if m:
             line = f'dem = "{(spec_path.parent / m.group(1)).resolve()}"'
         out.append(line)
-    p = tmp / spec_path.name
+    (tmp / tag).mkdir(exist_ok=True)
+    p = tmp / tag / spec_path.name
     p.write_text("\n".join(out) + "\n")
     return p
 
@@ -92,6 +95,9 @@ def main() -> None:
     ap.add_argument("--bin", type=Path, default=REPO / "target/release/mavplan")
     ap.add_argument("--build", action="store_true", help="cargo build --release first")
     ap.add_argument("--no-methods", action="store_true")
+    ap.add_argument("--no-auto", action="store_true", help="skip the runs without skeleton_alt")
+    ap.add_argument("--skeleton-frac", type=float, default=0.0,
+                    help="raise skeleton_alt this share of the way to the ceiling (diagnostic)")
     ap.add_argument("--ompl", type=Path, default=HERE / "ompl_results.json")
     args = ap.parse_args()
     if args.build or not args.bin.exists():
@@ -116,9 +122,17 @@ def main() -> None:
                 natives[dem] = check.NativeDem(grid.path)
                 natives[dem].cell_m = native_cell_m(natives[dem])
             native = natives[dem]
-            no_skel = spec_without_skeleton_alt(spec_path, tmp)
+            no_skel = spec_copy(spec_path, tmp, None, "auto")
+            with_skel = spec_path
+            if args.skeleton_frac:
+                # A user who retries higher: the guess moved this share of the way to the ceiling.
+                alt = spec["skeleton_alt"] + args.skeleton_frac * (spec["ceiling"] - spec["skeleton_alt"])
+                with_skel = spec_copy(spec_path, tmp, alt, "raised")
             o = ompl.get(spec_path.name, {})
-            for variant, path in (("skeleton_alt", spec_path), ("auto", no_skel)):
+            variants = [("skeleton_alt", with_skel), ("auto", no_skel)]
+            if args.no_auto:
+                variants = variants[:1]
+            for variant, path in variants:
                 for seed in args.seeds:
                     out = tmp / f"{variant}-{seed}"
                     out.mkdir(exist_ok=True)
