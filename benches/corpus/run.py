@@ -179,11 +179,9 @@ def main() -> None:
                 for seed in args.method_seeds:
                     rt = tmp / "m.route.json"
                     rt.unlink(missing_ok=True)
-                    cmd = [str(args.bin), "route", "--dem", str(grid.path),
-                           "--start", spec["start"], "--direction", spec["direction"],
-                           "--goal", spec["goal"], "--skeleton-alt", str(spec["skeleton_alt"]),
-                           "--clearance", str(spec["clearance"]), "--ceiling",
-                           str(spec["ceiling"]), "--turn-radius", str(spec["turn_radius"]),
+                    # `route` takes the spec itself, through the same conversion as
+                    # `plan` (vehicle, margins and the planner's wider corridor).
+                    cmd = [str(args.bin), "route", str(spec_path),
                            "--init", init, "--seed", str(seed), "--out", str(rt)]
                     rc, wall, so, se = timed(cmd)
                     run = dict(spec=spec_path.name, dem=dem, kind=spec_kind(spec_path),
