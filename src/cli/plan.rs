@@ -347,7 +347,7 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         start: point(o.start.clone(), "start")?,
         direction: point(o.direction.clone(), "direction")?,
         goal: point(o.goal.clone(), "goal")?,
-        skeleton_alt: need(o.skeleton_alt, "skeleton_alt")?,
+        skeleton_alt: o.skeleton_alt,
         clearance,
         ceiling: need(o.ceiling, "ceiling")?,
         floor: o.floor,
@@ -363,6 +363,10 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         seed: o.seed.unwrap_or(0),
         weights,
         init,
+        // In the terrain frame the waypoint step sets no slope limit (the aircraft
+        // climbs with the ground), so neither does the planner.
+        max_climb_deg: (frame_arg != FrameArg::Terrain).then_some(aircraft.max_climb_deg),
+        max_descent_deg: (frame_arg != FrameArg::Terrain).then_some(aircraft.max_descent_deg),
     };
     let dem_path = need(o.dem.clone(), "dem")?;
     let out_dir = o.out_dir.clone().unwrap_or_else(|| PathBuf::from("out"));
@@ -505,7 +509,7 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
             Exit::NoSafePlan,
             format!(
                 "the planned mission fails its terrain check, so no file was written: {} \
-                 (raise the ceiling or skeleton altitude, lower the clearance, or use --force to write it anyway)",
+                 (raise the ceiling, lower the clearance, or use --force to write it anyway)",
                 report
                     .problems
                     .first()
@@ -534,6 +538,13 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         )
     })?;
     summary(&name, &out_dir, &mission, &report, &aircraft, &local.cost);
+    println!(
+        "  skeleton slice   {:.0} m AMSL",
+        local.skeleton_alt_amsl_m
+    );
+    for n in &local.notes {
+        println!("  note: {n}");
+    }
     if !report.ok {
         eprintln!(
             "WARNING: {name} FAILS the terrain check and was written only because of --force. \

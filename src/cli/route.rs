@@ -60,10 +60,11 @@ pub struct PlanArgs {
     /// Destination (fixed last control point).
     #[arg(long, allow_hyphen_values = true, value_name = "LAT,LON")]
     pub goal: Wgs84,
-    /// Altitude at which the free area is sliced and skeletonized, metres AMSL; the
-    /// route starts and ends at it.
+    /// Preferred altitude at which the free area is sliced and skeletonized, metres
+    /// AMSL; the route starts and ends at the slice it is planned at [default: the
+    /// planner chooses: the lowest that connects the points, and a few above it].
     #[arg(long, value_name = "M", allow_hyphen_values = true)]
-    pub skeleton_alt: f64,
+    pub skeleton_alt: Option<f64>,
     /// Minimum height above terrain, metres.
     #[arg(long, value_name = "M")]
     pub clearance: f64,
@@ -111,6 +112,11 @@ pub struct PlanArgs {
     /// Initial swarm (paper Methods I, II, III).
     #[arg(long, value_enum, default_value_t = InitArg::Skeleton)]
     pub init: InitArg,
+    /// Steepest climb and descent of the curve, degrees (set by `plan` from the aircraft).
+    #[arg(skip)]
+    pub max_climb_deg: Option<f64>,
+    #[arg(skip)]
+    pub max_descent_deg: Option<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -152,7 +158,8 @@ pub fn plan_on_dem(
                 .min_max_m()
                 .ok_or_else(|| Failure::msg(Exit::BadInput, "the DEM has no known height"))?
                 .0;
-            (lo + a.clearance).min(a.skeleton_alt)
+            let f = lo + a.clearance;
+            a.skeleton_alt.map_or(f, |h| f.min(h))
         }
     };
     let mut req = PlanRequest::new(
@@ -176,6 +183,8 @@ pub fn plan_on_dem(
     req.seed = a.seed;
     req.weights = (a.weights.0, a.weights.1);
     req.init = a.init.into();
+    req.max_climb_deg = a.max_climb_deg;
+    req.max_descent_deg = a.max_descent_deg;
     // A bar on a terminal only (indicatif draws nothing when stderr is not a tty).
     let bar = indicatif::ProgressBar::new((req.optimize_best * req.generations) as u64);
     bar.set_style(
@@ -194,16 +203,13 @@ fn explain(e: PlanError, a: &PlanArgs, frame: &LocalFrame) -> Failure {
         PlanError::BadRequest(_) => Failure::new(Exit::BadInput, e),
         PlanError::OutsideDem { which, .. }
         | PlanError::InsideTerrain { which, .. }
-        | PlanError::NotConnected { which, .. }
-        | PlanError::NoSkeleton { which, .. } => {
+        | PlanError::NotConnected { which, .. } => {
             let p = which_point(a, *which);
             Failure::msg(Exit::NoSafePlan, format!("{which} {p}: {e}"))
         }
-        PlanError::NoFeasibleRoute {
-            hit_x_m, hit_y_m, ..
-        } => {
+        PlanError::NoFeasibleRoute { x_m, y_m, .. } => {
             let at = frame
-                .to_wgs84(*hit_x_m, *hit_y_m)
+                .to_wgs84(*x_m, *y_m)
                 .map(|w| format!(" (lat,lon {w})"))
                 .unwrap_or_default();
             Failure::msg(Exit::NoSafePlan, format!("{e}{at}"))
@@ -220,20 +226,25 @@ pub fn run(a: RouteArgs) -> CliResult {
         .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", a.out.display())))?;
     let t = local.times;
     eprintln!(
-        "route: {} control points, order {}, {:.1} km, J_cost {:.4}, min {:.0} m above ground; \
-         {} candidates; free {:.3} s, thinning {:.3} s, graph {:.3} s, candidates {:.3} s, PSO {:.3} s",
+        "route: slice {:.0} m AMSL, {} control points, order {}, {:.1} km, J_cost {:.4}, min {:.0} m above ground; \
+         {} candidates; slices {:.3} s, free {:.3} s, thinning {:.3} s, graph {:.3} s, candidates {:.3} s, PSO {:.3} s",
+        local.skeleton_alt_amsl_m,
         local.control_points_m.len(),
         local.order,
         local.cost.length_m / 1000.0,
         local.cost.j_cost,
         local.cost.min_agl_m,
         local.candidates.len(),
+        t.slices_s,
         t.free_s,
         t.thinning_s,
         t.graph_s,
         t.candidates_s,
         t.pso_s
     );
+    for n in &local.notes {
+        eprintln!("note: {n}");
+    }
     println!("{}", a.out.display());
     Ok(())
 }

@@ -12,7 +12,8 @@
 //!   where the ground is the highest across the paper's lateral "unsafe range" either
 //!   side of the track (`lateral_margin_m`; the mission check uses the same corridor).
 //! - `j3`: share of the ps − 2 interior samples whose discrete (Menger) curvature exceeds
-//!   1 / R_min.
+//!   1 / R_min, or whose chord to the next sample climbs or descends more steeply than
+//!   the aircraft can (the waypoint step would have to raise the curve there).
 //! - `j_res = (j1 + j2 + j3) / 3`; feasible iff `j_res == 0`.
 //! - `j4 = (L − L0) / L` with L0 = |S G|, the straight line: the curve need not pass
 //!   through D (a B-spline only passes through its end points), so |S D| + |D G| is not a
@@ -37,6 +38,9 @@ pub struct CostParams {
     /// w4 (length) and w5 (turning).
     pub w_length: f64,
     pub w_turn: f64,
+    /// Steepest climb and descent along the curve, degrees (`None`: no limit).
+    pub max_climb_deg: Option<f64>,
+    pub max_descent_deg: Option<f64>,
 }
 
 /// The cost terms of one curve (also the `cost` of a `.route.json`).
@@ -59,6 +63,27 @@ pub struct CostTerms {
     /// (not in the route file: its local positions are in `samples_local`).
     #[serde(skip, default)]
     pub worst_xy_m: [f64; 2],
+    /// Smallest height above the highest ground across the lateral corridor (the
+    /// clearance as the mission check measures it; −inf over unknown ground), and where.
+    #[serde(skip, default)]
+    pub min_clearance_m: f64,
+    #[serde(skip, default)]
+    pub min_clearance_xy_m: [f64; 2],
+    /// Tightest turn radius of the sampled curve (1 / largest curvature), and where.
+    #[serde(skip, default)]
+    pub min_radius_m: f64,
+    #[serde(skip, default)]
+    pub min_radius_xy_m: [f64; 2],
+    /// Steepest chord, degrees (positive: climb, negative: descent), and where.
+    #[serde(skip, default)]
+    pub steepest_deg: f64,
+    #[serde(skip, default)]
+    pub steepest_xy_m: [f64; 2],
+    /// Highest and lowest altitude of the curve.
+    #[serde(skip, default)]
+    pub max_alt_m: f64,
+    #[serde(skip, default)]
+    pub min_alt_m: f64,
 }
 
 /// Evaluate the cost of a curve given by its samples (first = S, last = G).
@@ -68,6 +93,10 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
     let mut unsafe_ = vec![false; ns];
     let mut min_agl = f64::INFINITY;
     let mut worst = [samples[0][0], samples[0][1]];
+    let mut min_clear = f64::INFINITY;
+    let mut min_clear_xy = worst;
+    let mut max_alt = f64::NEG_INFINITY;
+    let mut min_alt = f64::INFINITY;
     for (j, s) in samples.iter().enumerate() {
         let agl = match grid.elevation_m(s[0], s[1]) {
             Ok(g) => s[2] - g,
@@ -86,11 +115,17 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
             };
             match grid.corridor_max_m(s[0], s[1], dir, p.lateral_margin_m) {
                 Ok(g) => s[2] - g,
-                Err(_) => 0.0,
+                Err(_) => f64::NEG_INFINITY,
             }
         } else {
             agl
         };
+        if corridor_agl < min_clear {
+            min_clear = corridor_agl;
+            min_clear_xy = [s[0], s[1]];
+        }
+        max_alt = max_alt.max(s[2]);
+        min_alt = min_alt.min(s[2]);
         if agl < min_agl {
             min_agl = agl;
             worst = [s[0], s[1]];
@@ -127,9 +162,27 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
         }
     }
     let kappa_max = 1.0 / p.turn_radius_m;
+    let up = p.max_climb_deg.map_or(f64::INFINITY, |d| d.to_radians().tan());
+    let down = p.max_descent_deg.map_or(f64::INFINITY, |d| d.to_radians().tan());
     let mut sharp = 0usize;
+    let mut kappa_hi = 0.0f64;
+    let mut kappa_xy = worst;
+    let mut steep_hi = 0.0f64;
+    let mut steep_xy = worst;
     for j in 1..ns.saturating_sub(1) {
-        if menger_curvature(samples[j - 1], samples[j], samples[j + 1]) > kappa_max {
+        let k = menger_curvature(samples[j - 1], samples[j], samples[j + 1]);
+        if k > kappa_hi {
+            kappa_hi = k;
+            kappa_xy = [samples[j][0], samples[j][1]];
+        }
+        let (a, b) = (samples[j], samples[j + 1]);
+        let run = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let slope = if run > 0.0 { (b[2] - a[2]) / run } else { 0.0 };
+        if slope.abs() > steep_hi.abs() {
+            steep_hi = slope;
+            steep_xy = [a[0], a[1]];
+        }
+        if k > kappa_max || slope > up || -slope > down {
             sharp += 1;
         }
     }
@@ -171,6 +224,18 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
         length_m: length,
         min_agl_m: min_agl,
         worst_xy_m: worst,
+        min_clearance_m: min_clear,
+        min_clearance_xy_m: min_clear_xy,
+        min_radius_m: if kappa_hi > 0.0 {
+            1.0 / kappa_hi
+        } else {
+            f64::INFINITY
+        },
+        min_radius_xy_m: kappa_xy,
+        steepest_deg: steep_hi.atan().to_degrees(),
+        steepest_xy_m: steep_xy,
+        max_alt_m: max_alt,
+        min_alt_m: min_alt,
     }
 }
 
@@ -222,6 +287,8 @@ mod tests {
             lateral_margin_m: 0.0,
             w_length: 0.8,
             w_turn: 0.2,
+            max_climb_deg: None,
+            max_descent_deg: None,
         }
     }
 

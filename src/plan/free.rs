@@ -1,17 +1,14 @@
 //! Step 1 of the method: the free area at the skeleton altitude.
 //!
-//! The DEM is resampled *conservatively* to the skeleton cell: a coarse cell takes the
-//! highest of the fine cells it covers, so a ridge narrower than a coarse cell can never
-//! be resampled away. A coarse cell is free when `max terrain + clearance < h_s`; a coarse
-//! cell that touches a nodata fine cell or reaches past the DEM edge is blocked, because
-//! unknown terrain is never assumed to be low.
+//! By default the mask is at the DEM's own cells: a cell is free when `terrain +
+//! clearance < h_s`, so nothing the DEM shows open is closed (coarsening with the
+//! maximum of the fine cells closed valleys narrower than a coarse cell). A coarser
+//! skeleton cell can still be asked for: the DEM is then resampled *conservatively*, a
+//! coarse cell taking the highest of the fine cells it covers, so that a ridge narrower
+//! than a coarse cell is never resampled away. A cell that touches a nodata fine cell or
+//! reaches past the DEM edge is blocked, because unknown terrain is never assumed low.
 
 use crate::terrain::ElevationGrid;
-
-/// The mask is sized to about this many cells across its longer side by default: the
-/// paper slices a 200 km map at 0.9 km (about 220 cells); a few hundred cells keep
-/// valleys a few cells wide on real DEMs while thinning and graph tracing stay fast.
-pub const DEFAULT_MASK_CELLS_ACROSS: usize = 300;
 
 /// A binary raster aligned with the elevation grid: coarse cell (c, r) covers fine
 /// columns `c*factor .. (c+1)*factor` and rows `r*factor .. (r+1)*factor`.
@@ -32,16 +29,12 @@ pub struct FreeMask {
 }
 
 /// The resampling factor for a requested skeleton cell size: the nearest whole number of
-/// DEM cells (at least 1), so coarse cells nest exactly in fine ones. `None` picks
-/// [`DEFAULT_MASK_CELLS_ACROSS`] cells across the longer side.
+/// DEM cells (at least 1), so coarse cells nest exactly in fine ones. `None` keeps the
+/// DEM's own cells (factor 1).
 pub fn resample_factor(grid: &ElevationGrid, cell_m: Option<f64>) -> usize {
     match cell_m {
         Some(c) if c.is_finite() && c > 0.0 => ((c / grid.cell_m()).round() as usize).max(1),
-        _ => grid
-            .width()
-            .max(grid.height())
-            .div_ceil(DEFAULT_MASK_CELLS_ACROSS)
-            .max(1),
+        _ => 1,
     }
 }
 
@@ -93,6 +86,75 @@ impl FreeMask {
             width,
             height,
             cells,
+        }
+    }
+
+    /// Block every cell within `r` cells (Chebyshev distance) of a blocked cell or of
+    /// the mask's edge: the paper's optional dilation by the "unsafe range". Here it is
+    /// the lateral margin: a skeleton pixel then has known ground clear of the slice all
+    /// across the corridor the clearance is measured over, so the skeleton's own path
+    /// is one the curve can follow. Cells within `r` of a point in `keep` that were free
+    /// stay free, so that a point near a valley side keeps its way into the valley.
+    pub fn dilate_blocked(&mut self, r: usize, keep: &[(usize, usize)]) {
+        if r == 0 {
+            return;
+        }
+        let (w, h) = (self.width, self.height);
+        let orig = self.cells.clone();
+        // Separable: distance to the nearest blocked cell along rows, then columns
+        // (a square structuring element), with the outside counted as blocked.
+        let mut rows = vec![0u8; w * h];
+        for y in 0..h {
+            let line = &orig[y * w..(y + 1) * w];
+            let mut last_blocked: isize = -(r as isize) - 1;
+            let mut near = vec![false; w];
+            for x in 0..w {
+                if line[x] == 0 {
+                    last_blocked = x as isize;
+                }
+                near[x] = x as isize - last_blocked <= r as isize || x < r;
+            }
+            let mut next_blocked: isize = (w + r + 1) as isize;
+            for x in (0..w).rev() {
+                if line[x] == 0 {
+                    next_blocked = x as isize;
+                }
+                if next_blocked - x as isize <= r as isize || x + r >= w {
+                    near[x] = true;
+                }
+                rows[y * w + x] = (!near[x]) as u8;
+            }
+        }
+        for x in 0..w {
+            let mut last_blocked: isize = -(r as isize) - 1;
+            let mut near = vec![false; h];
+            for y in 0..h {
+                if rows[y * w + x] == 0 {
+                    last_blocked = y as isize;
+                }
+                near[y] = y as isize - last_blocked <= r as isize || y < r;
+            }
+            let mut next_blocked: isize = (h + r + 1) as isize;
+            for y in (0..h).rev() {
+                if rows[y * w + x] == 0 {
+                    next_blocked = y as isize;
+                }
+                if next_blocked - y as isize <= r as isize || y + r >= h {
+                    near[y] = true;
+                }
+                self.cells[y * w + x] = (!near[y]) as u8;
+            }
+        }
+        for &(c, rr) in keep {
+            let (c0, c1) = (c.saturating_sub(r), (c + r).min(w - 1));
+            let (r0, r1) = (rr.saturating_sub(r), (rr + r).min(h - 1));
+            for y in r0..=r1 {
+                for x in c0..=c1 {
+                    if orig[y * w + x] == 1 {
+                        self.cells[y * w + x] = 1;
+                    }
+                }
+            }
         }
     }
 
@@ -165,6 +227,34 @@ mod tests {
         // Strict inequality: terrain + clearance == h_s is not free.
         let m = FreeMask::from_grid(&g, 130.0, 30.0, 2);
         assert_eq!(m.cells, vec![0, 0, 0, 0]);
+    }
+
+    #[test]
+    fn dilation_blocks_the_square_around_blocked_cells_and_keeps_the_points() {
+        let mut m = FreeMask {
+            x0_m: 0.0,
+            y0_m: 70.0,
+            cell_x_m: 10.0,
+            cell_y_m: 10.0,
+            factor: 1,
+            width: 7,
+            height: 7,
+            cells: vec![1; 49],
+        };
+        m.cells[3 * 7 + 3] = 0;
+        m.dilate_blocked(1, &[]);
+        // The 3 x 3 block around (3, 3) and the one-cell ring at the edge are blocked.
+        for y in 0..7 {
+            for x in 0..7 {
+                let blocked = (2..=4).contains(&x) && (2..=4).contains(&y)
+                    || x == 0 || y == 0 || x == 6 || y == 6;
+                assert_eq!(m.get(x, y), (!blocked) as u8, "({x}, {y})");
+            }
+        }
+        let mut k = FreeMask { cells: vec![1; 49], ..m.clone() };
+        k.cells[3 * 7 + 3] = 0;
+        k.dilate_blocked(1, &[(2, 2)]);
+        assert_eq!((k.get(2, 2), k.get(1, 1), k.get(3, 3), k.get(4, 4)), (1, 1, 0, 0));
     }
 
     #[test]

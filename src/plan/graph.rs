@@ -13,8 +13,6 @@
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap, HashSet};
 
-use petgraph::graph::{NodeIndex, UnGraph};
-
 use super::free::FreeMask;
 use super::thinning::{neighbour_count, neighbours, transitions};
 
@@ -50,13 +48,11 @@ pub struct Segment {
     pub length_m: f64,
 }
 
-/// The skeleton graph; `graph` has node weights = index into `nodes`, edge weights =
-/// segment index into `segments`.
+/// The skeleton graph: nodes and the segments between them.
 #[derive(Debug, Clone)]
 pub struct SkeletonGraph {
     pub nodes: Vec<GraphNode>,
     pub segments: Vec<Segment>,
-    pub graph: UnGraph<usize, usize>,
     /// Graph nodes of S', D', G' (empty when built without defined points).
     pub defined: Vec<usize>,
     /// Skeleton pixels of S', D', G'.
@@ -337,21 +333,131 @@ impl SkeletonGraph {
             pairs.insert((prev_node.min(b), prev_node.max(b)));
         }
 
-        let mut graph = UnGraph::with_capacity(nodes.len(), segments.len());
-        for i in 0..nodes.len() {
-            graph.add_node(i);
-        }
-        for (si, s) in segments.iter().enumerate() {
-            graph.add_edge(NodeIndex::new(s.a), NodeIndex::new(s.b), si);
-        }
         SkeletonGraph {
             nodes,
             segments,
-            graph,
             defined,
             defined_pixels: defined_pixels.to_vec(),
             dead_ends,
         }
+    }
+
+    /// The graph the candidates are searched on: spurs (chains ending in an end point
+    /// that is not S', D' or G') removed, repeatedly, and the nodes left with two
+    /// segments merged into one segment, unless that would join two nodes already
+    /// joined (the graph stays simple, so a node sequence still names one path). A
+    /// skeleton at the DEM's own cells has a spur at every little bump of a valley
+    /// side; none of them can be on a simple path between the defined points, so the
+    /// candidates are the same, found on a graph a fraction of the size.
+    pub fn reduced(&self) -> SkeletonGraph {
+        let n = self.nodes.len();
+        let mut segs: Vec<Option<Segment>> = self.segments.iter().cloned().map(Some).collect();
+        let mut inc: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (i, s) in self.segments.iter().enumerate() {
+            inc[s.a].push(i);
+            inc[s.b].push(i);
+        }
+        let mut keep = vec![false; n];
+        for &d in &self.defined {
+            keep[d] = true;
+        }
+        let mut stack: Vec<usize> = (0..n).filter(|&v| !keep[v] && inc[v].len() == 1).collect();
+        while let Some(v) = stack.pop() {
+            if inc[v].len() != 1 {
+                continue;
+            }
+            let e = inc[v][0];
+            let s = segs[e].take().expect("alive");
+            let o = if s.a == v { s.b } else { s.a };
+            inc[v].clear();
+            inc[o].retain(|&x| x != e);
+            if !keep[o] && inc[o].len() == 1 {
+                stack.push(o);
+            }
+        }
+        for v in 0..n {
+            if keep[v] || inc[v].len() != 2 {
+                continue;
+            }
+            let (e1, e2) = (inc[v][0], inc[v][1]);
+            let (s1, s2) = (segs[e1].as_ref().expect("alive"), segs[e2].as_ref().expect("alive"));
+            let a = if s1.a == v { s1.b } else { s1.a };
+            let b = if s2.a == v { s2.b } else { s2.a };
+            if a == b || a == v || b == v {
+                continue;
+            }
+            let joined = inc[a].iter().any(|&e| {
+                let s = segs[e].as_ref().expect("alive");
+                (s.a == a && s.b == b) || (s.a == b && s.b == a)
+            });
+            if joined {
+                continue;
+            }
+            // Chain a -> v, then v -> b.
+            let mut px: Vec<(usize, usize)> = if s1.b == v {
+                s1.pixels.clone()
+            } else {
+                s1.pixels.iter().rev().copied().collect()
+            };
+            if s2.a == v {
+                px.extend_from_slice(&s2.pixels[1..]);
+            } else {
+                px.extend(s2.pixels.iter().rev().skip(1));
+            }
+            let seg = Segment {
+                a,
+                b,
+                pixels: px,
+                length_m: s1.length_m + s2.length_m,
+            };
+            segs[e1] = None;
+            segs[e2] = None;
+            let id = segs.len();
+            segs.push(Some(seg));
+            inc[v].clear();
+            inc[a].retain(|&x| x != e1);
+            inc[a].push(id);
+            inc[b].retain(|&x| x != e2);
+            inc[b].push(id);
+        }
+        SkeletonGraph {
+            nodes: self.nodes.clone(),
+            segments: segs.into_iter().flatten().collect(),
+            defined: self.defined.clone(),
+            defined_pixels: self.defined_pixels.clone(),
+            dead_ends: self.dead_ends,
+        }
+    }
+
+    /// The skeleton pixels along a node path (the segments' chains joined in order).
+    pub fn path_pixels(&self, path: &[usize]) -> Vec<(usize, usize)> {
+        let mut by_pair: HashMap<(usize, usize), usize> = HashMap::new();
+        for (i, s) in self.segments.iter().enumerate() {
+            let key = (s.a.min(s.b), s.a.max(s.b));
+            match by_pair.get(&key) {
+                Some(&j) if self.segments[j].length_m <= s.length_m => {}
+                _ => {
+                    by_pair.insert(key, i);
+                }
+            }
+        }
+        let mut out: Vec<(usize, usize)> = Vec::new();
+        if let Some(&first) = path.first() {
+            out.push(self.nodes[first].pixels[0]);
+        }
+        for e in path.windows(2) {
+            let Some(&si) = by_pair.get(&(e[0].min(e[1]), e[0].max(e[1]))) else {
+                continue;
+            };
+            let s = &self.segments[si];
+            if s.a == e[0] {
+                out.extend_from_slice(&s.pixels);
+            } else {
+                out.extend(s.pixels.iter().rev());
+            }
+        }
+        out.dedup();
+        out
     }
 
     /// Adjacency lists (neighbour, length in metres), sorted for determinism.

@@ -15,11 +15,13 @@ pub mod graph;
 pub mod planner;
 pub mod pso;
 pub mod route;
+pub mod shortcut;
+pub mod slice;
 #[allow(clippy::needless_range_loop)]
 pub mod thinning;
 
 pub use planner::{
-    Candidate, Init, PlanError, PlanRequest, RouteLocal, Skeletonized, StageTimes, Which,
+    Binding, Candidate, Init, PlanError, PlanRequest, RouteLocal, Skeletonized, StageTimes, Which,
     plan_route, plan_route_with_progress, skeletonize,
 };
 pub use route::Route;

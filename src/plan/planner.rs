@@ -17,6 +17,8 @@ use super::cost::{CostParams, CostTerms, evaluate};
 use super::free::{FreeMask, resample_factor};
 use super::graph::{ProjectError, SkeletonGraph, free_components, project_points};
 use super::pso::{self, CurveProblem, PsoParams};
+use super::shortcut::{SightLimits, fit_fillets, fix_departure, pull};
+use super::slice::{bottlenecks_m, slice_altitudes_m};
 use super::thinning::zhang_suen;
 use crate::terrain::ElevationGrid;
 
@@ -37,50 +39,21 @@ pub enum Init {
 /// control points in all (S, D, one free point, G).
 pub const BASELINE_MOVABLE_POINTS: usize = 1;
 
-/// Junctions closer than this many skeleton cells to the line through their kept
-/// neighbours are dropped from a candidate's control points (Douglas–Peucker). A real
-/// skeleton has a junction at every little spur, so a valley route collects dozens; the
-/// dropped ones lie on an almost straight stretch and barely move a Bézier curve, while
-/// each one kept adds three dimensions to the swarm's search. The paper's Method I used
-/// 8 control points. On the Rainier mission (391 m cells), seeds 0..9, 2, 3, 4, 5 and 6
-/// cells gave 9, 10, 7, 9 and 7 feasible routes; 3 cells also gave 10/10 on the other
-/// four DEMs' missions and on a second Rainier mission (see docs/method.md).
-pub const CONTROL_POINT_TOLERANCE_CELLS: f64 = 3.0;
+/// The planner rounds corners and checks curvature against the turn radius times
+/// these factors. The waypoint step replaces the curve by straight legs whose fillets
+/// at the true radius must fit between their neighbours; with a curve that turns no
+/// tighter than 1.1 R the fillets of the legs that approximate it fit with room to
+/// spare, so a curve the planner accepts is one the waypoint step can fly.
+pub const TURN_RADIUS_CHECK_FACTOR: f64 = 1.1;
+pub const TURN_RADIUS_FILLET_FACTOR: f64 = 1.5;
 
-/// Douglas–Peucker: indices of the points of `pts` to keep (first and last always).
-pub fn douglas_peucker(pts: &[[f64; 2]], tol: f64) -> Vec<usize> {
-    fn rec(pts: &[[f64; 2]], a: usize, b: usize, tol: f64, keep: &mut Vec<usize>) {
-        if b <= a + 1 {
-            return;
-        }
-        let (p, q) = (pts[a], pts[b]);
-        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
-        let len = (dx * dx + dy * dy).sqrt();
-        let mut best = (0.0, a);
-        for (i, r) in pts.iter().enumerate().take(b).skip(a + 1) {
-            let d = if len > 0.0 {
-                ((r[0] - p[0]) * dy - (r[1] - p[1]) * dx).abs() / len
-            } else {
-                ((r[0] - p[0]).powi(2) + (r[1] - p[1]).powi(2)).sqrt()
-            };
-            if d > best.0 {
-                best = (d, i);
-            }
-        }
-        if best.0 > tol {
-            rec(pts, a, best.1, tol, keep);
-            keep.push(best.1);
-            rec(pts, best.1, b, tol, keep);
-        }
-    }
-    if pts.len() < 3 {
-        return (0..pts.len()).collect();
-    }
-    let mut keep = vec![0];
-    rec(pts, 0, pts.len() - 1, tol, &mut keep);
-    keep.push(pts.len() - 1);
-    keep
-}
+/// The planner checks climbs and descents this much inside the aircraft's limits (the
+/// waypoint step enforces them 0.1° inside).
+pub const SLOPE_MARGIN_DEG: f64 = 0.3;
+
+/// Default B-spline order: cubic, so that each piece of the curve stays inside the
+/// convex hull of four neighbouring control points (see [`super::shortcut`]).
+pub const DEFAULT_ORDER: usize = 4;
 
 /// One planning task in local metres.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,18 +61,26 @@ pub struct PlanRequest {
     pub start_m: [f64; 2],
     pub direction_m: [f64; 2],
     pub goal_m: [f64; 2],
-    pub skeleton_alt_amsl_m: f64,
+    /// A preferred skeleton altitude. `None`: the planner chooses the slices itself
+    /// (the lowest altitude that connects the points, and a few above it up to the
+    /// ceiling). A preference that does not connect the points, or gives no feasible
+    /// route, is replaced by the chosen slices, with a note.
+    pub skeleton_alt_amsl_m: Option<f64>,
     pub clearance_m: f64,
     pub ceiling_amsl_m: f64,
     pub floor_amsl_m: f64,
     pub turn_radius_m: f64,
     /// Ground within this distance either side of the track counts for the clearance.
     pub lateral_margin_m: f64,
-    /// Skeleton cell size; `None` = about 300 cells across (see [`super::free`]).
+    /// Steepest climb and descent the curve may have, degrees (`None`: no limit; in the
+    /// terrain frame the waypoint step has none either).
+    pub max_climb_deg: Option<f64>,
+    pub max_descent_deg: Option<f64>,
+    /// Skeleton cell size; `None` = the DEM's own cells (see [`super::free`]).
     pub cell_m: Option<f64>,
-    /// B-spline order K; `None` = number of control points (Bézier).
+    /// B-spline order K; `None` = [`DEFAULT_ORDER`] (cubic).
     pub order: Option<usize>,
-    /// Candidate paths to enumerate (Yen's k).
+    /// Candidate paths to enumerate (Yen's k), shared among the slices.
     pub candidates: usize,
     /// How many of the cheapest candidates PSO optimizes (in parallel).
     pub optimize_best: usize,
@@ -121,7 +102,7 @@ impl PlanRequest {
         start_m: [f64; 2],
         direction_m: [f64; 2],
         goal_m: [f64; 2],
-        skeleton_alt_amsl_m: f64,
+        skeleton_alt_amsl_m: Option<f64>,
         clearance_m: f64,
         ceiling_amsl_m: f64,
         floor_amsl_m: f64,
@@ -138,6 +119,8 @@ impl PlanRequest {
             floor_amsl_m,
             turn_radius_m,
             lateral_margin_m: 0.0,
+            max_climb_deg: None,
+            max_descent_deg: None,
             cell_m: None,
             order: None,
             candidates: 25,
@@ -172,7 +155,58 @@ impl std::fmt::Display for Which {
     }
 }
 
-/// Why no route was planned. Each says what to change.
+/// The requirement that no candidate could meet, where a route is refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Binding {
+    /// The curve passes `by_m` below the clearance over the highest ground across the
+    /// lateral corridor (more than the clearance: inside the terrain).
+    Clearance { by_m: f64 },
+    /// The curve passes over unknown terrain (a DEM void) or leaves the DEM.
+    UnknownTerrain,
+    /// The curve turns at `radius_m`, tighter than the turn radius allows.
+    TurnRadius { radius_m: f64 },
+    /// The curve climbs or descends at `angle_deg` (negative: descent), beyond the limit.
+    Slope { angle_deg: f64 },
+    /// The curve reaches `alt_m`, outside [floor, ceiling].
+    AltitudeBand { alt_m: f64 },
+}
+
+impl std::fmt::Display for Binding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Binding::Clearance { by_m } => write!(
+                f,
+                "the clearance: the best curve passes {by_m:.0} m below it (over the highest \
+                 ground across the lateral margin); raise the ceiling so it can climb, or \
+                 lower the clearance or the lateral margin"
+            ),
+            Binding::UnknownTerrain => f.write_str(
+                "unknown terrain: the best curve crosses a DEM void or the DEM's edge; move \
+                 the points away from it or use a DEM without voids there",
+            ),
+            Binding::TurnRadius { radius_m } => write!(
+                f,
+                "the turn radius: the best curve turns at {radius_m:.0} m; lower the turn \
+                 radius or move the direction point so the first turn is gentler"
+            ),
+            Binding::Slope { angle_deg } => write!(
+                f,
+                "the {} limit: the best curve needs {:.1}°; raise max_climb / max_descent \
+                 or the ceiling",
+                if angle_deg > 0.0 { "climb" } else { "descent" },
+                angle_deg.abs()
+            ),
+            Binding::AltitudeBand { alt_m } => write!(
+                f,
+                "the altitude band: the best curve needs {alt_m:.0} m AMSL; raise the ceiling \
+                 or lower the floor"
+            ),
+        }
+    }
+}
+
+/// Why no route was planned. Each says what to change, in the words of the mission
+/// spec (ceiling, clearance, turn radius, ...), never a command-line flag.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
     #[error("bad planning request: {0}")]
@@ -181,57 +215,100 @@ pub enum PlanError {
         "the {which} (local {x_m:.1}, {y_m:.1} m) is outside the DEM: choose a point inside it"
     )]
     OutsideDem { which: Which, x_m: f64, y_m: f64 },
+    /// The point itself cannot be flown over below the ceiling: `needed_alt_amsl_m` is
+    /// its terrain + clearance (`None`: the DEM has no height there).
     #[error(
-        "the {which} (local {x_m:.1}, {y_m:.1} m) is inside the terrain at the skeleton \
-         altitude (terrain + clearance reaches {skeleton_alt_amsl_m} m AMSL there, or the \
-         DEM has no data): raise --skeleton-alt, lower --clearance, or move the point"
+        "the {which} (local {x_m:.1}, {y_m:.1} m) {}",
+        match needed_alt_amsl_m {
+            Some(h) => format!(
+                "needs more than {h:.0} m AMSL to keep the clearance, above the ceiling \
+                 ({ceiling_amsl_m:.0} m): raise the ceiling, lower the clearance, or move the point"
+            ),
+            None => "is over unknown terrain (a DEM void): move the point".into(),
+        }
     )]
     InsideTerrain {
         which: Which,
         x_m: f64,
         y_m: f64,
-        skeleton_alt_amsl_m: f64,
+        needed_alt_amsl_m: Option<f64>,
+        ceiling_amsl_m: f64,
     },
+    /// No way through free air below the ceiling: `needed_alt_amsl_m` is the lowest
+    /// altitude at which one exists (`None`: unknown terrain or the DEM's edge cut the
+    /// point off at any altitude).
     #[error(
         "the {which} (local {x_m:.1}, {y_m:.1} m) is not connected to the start through free \
-         air at the skeleton altitude: raise --skeleton-alt or lower --clearance"
+         air below the ceiling: {}",
+        match needed_alt_amsl_m {
+            Some(h) => format!(
+                "the lowest way between them needs more than {h:.0} m AMSL; raise the ceiling \
+                 above that or lower the clearance"
+            ),
+            None => "unknown terrain (DEM voids) or the DEM's edge cut it off; move the point".into(),
+        }
     )]
-    NotConnected { which: Which, x_m: f64, y_m: f64 },
+    NotConnected {
+        which: Which,
+        x_m: f64,
+        y_m: f64,
+        needed_alt_amsl_m: Option<f64>,
+    },
     #[error(
-        "the {which} (local {x_m:.1}, {y_m:.1} m) is in a free pocket too small to \
-         skeletonize: raise --skeleton-alt, lower --clearance or use a smaller --cell"
-    )]
-    NoSkeleton { which: Which, x_m: f64, y_m: f64 },
-    #[error(
-        "no candidate path joins start, direction point and goal on the skeleton: raise \
-         --skeleton-alt or lower --clearance"
+        "no candidate path joins start, direction point and goal on the skeleton at any \
+         slice: raise the ceiling or lower the clearance"
     )]
     NoCandidate,
+    /// Nothing at any slice could be made feasible; `binding` is what the best curve
+    /// fails, at local (`x_m`, `y_m`).
     #[error(
-        "no feasible route: the best curve has J_res = {j_res:.4}; its worst point is {} \
-         at local {hit_x_m:.1}, {hit_y_m:.1} m: raise --ceiling or --skeleton-alt, lower \
-         --clearance or --turn-radius, or try more --particles/--generations or another \
-         --seed",
-        agl_words(*min_agl_m)
+        "no feasible route (best J_res {j_res:.4}); what binds is {binding}, at local \
+         {x_m:.0}, {y_m:.0} m"
     )]
     NoFeasibleRoute {
         j_res: f64,
-        min_agl_m: f64,
-        hit_x_m: f64,
-        hit_y_m: f64,
+        binding: Binding,
+        x_m: f64,
+        y_m: f64,
         /// The best (infeasible) route, for diagnostics.
         best: Box<RouteLocal>,
     },
 }
 
-fn agl_words(agl_m: f64) -> String {
-    if agl_m == f64::NEG_INFINITY {
-        "over unknown terrain (nodata) or outside the DEM".into()
-    } else if agl_m < 0.0 {
-        format!("{:.0} m inside the terrain", -agl_m)
-    } else {
-        format!("only {agl_m:.0} m above the terrain")
+/// What binds for an infeasible curve, and where: the worst violation first (inside
+/// terrain or unknown ground, then clearance, altitude band, turn radius, slope).
+fn binding_of(c: &CostTerms, p: &CostParams) -> (Binding, [f64; 2]) {
+    if c.min_clearance_m == f64::NEG_INFINITY || c.min_agl_m == f64::NEG_INFINITY {
+        return (Binding::UnknownTerrain, c.min_clearance_xy_m);
     }
+    if c.min_clearance_m < p.clearance_m {
+        return (
+            Binding::Clearance {
+                by_m: p.clearance_m - c.min_clearance_m,
+            },
+            c.min_clearance_xy_m,
+        );
+    }
+    if c.max_alt_m > p.ceiling_amsl_m {
+        return (Binding::AltitudeBand { alt_m: c.max_alt_m }, c.worst_xy_m);
+    }
+    if c.min_alt_m < p.floor_amsl_m {
+        return (Binding::AltitudeBand { alt_m: c.min_alt_m }, c.worst_xy_m);
+    }
+    if c.min_radius_m < p.turn_radius_m {
+        return (
+            Binding::TurnRadius {
+                radius_m: c.min_radius_m,
+            },
+            c.min_radius_xy_m,
+        );
+    }
+    (
+        Binding::Slope {
+            angle_deg: c.steepest_deg,
+        },
+        c.steepest_xy_m,
+    )
 }
 
 /// The free area, its skeleton and their grid (what `mavplan skeleton` writes).
@@ -258,19 +335,25 @@ pub fn skeletonize(
 /// A skeleton candidate path, before optimization.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
-    /// 0 = cheapest by graph length.
+    /// 0 = cheapest by graph length within its slice.
     pub rank: usize,
+    /// The slice it was found at (its S, D, G altitude).
+    pub skeleton_alt_amsl_m: f64,
     pub graph_length_m: f64,
     pub cost: CostTerms,
     pub control_points_m: Vec<[f64; 3]>,
 }
 
-/// Wall-clock time per stage (not part of the route: it differs between runs).
+/// Wall-clock time per stage (not part of the route: it differs between runs). Stages
+/// that run once per slice add up their time over the slices.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimes {
+    /// Choosing the slices (the flood for the lowest connecting altitude).
+    pub slices_s: f64,
     pub free_s: f64,
     pub thinning_s: f64,
     pub graph_s: f64,
+    /// Candidate paths, their shortcut polylines and their curves.
     pub candidates_s: f64,
     pub pso_s: f64,
 }
@@ -286,18 +369,22 @@ pub struct RouteLocal {
     pub cost: CostTerms,
     pub feasible: bool,
     pub candidates: Vec<Candidate>,
-    /// Rank of the candidate the route was optimized from (Skeleton init).
+    /// Index into `candidates` of the one the route was optimized from (Skeleton init).
     pub from_candidate: Option<usize>,
     /// Best fitness after initialization and after each generation, for the winning swarm.
     pub convergence: Vec<f64>,
     pub seed: u64,
+    /// The slice the route was planned at: S, D and G are at this altitude.
+    pub skeleton_alt_amsl_m: f64,
+    /// What the planner decided on the user's behalf (slice chosen instead of the
+    /// preferred one, ...), in plain words.
+    pub notes: Vec<String>,
     pub times: StageTimes,
 }
 
 fn check_request(grid: &ElevationGrid, r: &PlanRequest) -> Result<(), PlanError> {
     let bad = |m: String| Err(PlanError::BadRequest(m));
     let nums = [
-        ("skeleton altitude", r.skeleton_alt_amsl_m),
         ("clearance", r.clearance_m),
         ("ceiling", r.ceiling_amsl_m),
         ("floor", r.floor_amsl_m),
@@ -327,11 +414,26 @@ fn check_request(grid: &ElevationGrid, r: &PlanRequest) -> Result<(), PlanError>
             r.turn_radius_m
         ));
     }
-    if !(r.floor_amsl_m <= r.skeleton_alt_amsl_m && r.skeleton_alt_amsl_m <= r.ceiling_amsl_m) {
+    if r.floor_amsl_m > r.ceiling_amsl_m {
         return bad(format!(
-            "need floor <= skeleton altitude <= ceiling, got {} <= {} <= {} m AMSL",
-            r.floor_amsl_m, r.skeleton_alt_amsl_m, r.ceiling_amsl_m
+            "need floor <= ceiling, got {} > {} m AMSL",
+            r.floor_amsl_m, r.ceiling_amsl_m
         ));
+    }
+    if let Some(h) = r.skeleton_alt_amsl_m
+        && !(h.is_finite() && r.floor_amsl_m <= h && h <= r.ceiling_amsl_m)
+    {
+        return bad(format!(
+            "need floor <= skeleton altitude <= ceiling, got {} <= {h} <= {} m AMSL",
+            r.floor_amsl_m, r.ceiling_amsl_m
+        ));
+    }
+    for (name, v) in [("max climb", r.max_climb_deg), ("max descent", r.max_descent_deg)] {
+        if let Some(d) = v
+            && !(d > 0.0 && d <= 90.0)
+        {
+            return bad(format!("{name} must be in (0, 90] degrees, got {d}"));
+        }
     }
     if let Some(c) = r.cell_m
         && !(c.is_finite() && c > 0.0)
@@ -363,6 +465,137 @@ pub fn plan_route(grid: &ElevationGrid, req: &PlanRequest) -> Result<RouteLocal,
     plan_route_with_progress(grid, req, &|_, _| {})
 }
 
+const WHICH: [Which; 3] = [Which::Start, Which::Direction, Which::Goal];
+
+/// The lowest altitude at which the points are connected (and each is free), or why
+/// there is none below the ceiling.
+fn lowest_connecting_alt(grid: &ElevationGrid, req: &PlanRequest) -> Result<f64, PlanError> {
+    let pts = [req.start_m, req.direction_m, req.goal_m];
+    let mut cells = [(0usize, 0usize); 3];
+    for (k, p) in pts.iter().enumerate() {
+        cells[k] = grid
+            .raster
+            .containing_pixel(p[0], p[1])
+            .ok_or(PlanError::OutsideDem {
+                which: WHICH[k],
+                x_m: p[0],
+                y_m: p[1],
+            })?;
+    }
+    for (k, &(c, r)) in cells.iter().enumerate() {
+        let h = grid.raster.at(c, r) as f64;
+        let needed = (!h.is_nan()).then_some(h + req.clearance_m);
+        if needed.is_none_or(|n| n >= req.ceiling_amsl_m) {
+            return Err(PlanError::InsideTerrain {
+                which: WHICH[k],
+                x_m: pts[k][0],
+                y_m: pts[k][1],
+                needed_alt_amsl_m: needed,
+                ceiling_amsl_m: req.ceiling_amsl_m,
+            });
+        }
+    }
+    let b = bottlenecks_m(grid, cells[0], &cells[1..]);
+    let mut lowest = grid.raster.at(cells[0].0, cells[0].1) as f64 + req.clearance_m;
+    for (k, bk) in b.iter().enumerate() {
+        let which = WHICH[k + 1];
+        let (x_m, y_m) = (pts[k + 1][0], pts[k + 1][1]);
+        match bk {
+            None => {
+                return Err(PlanError::NotConnected {
+                    which,
+                    x_m,
+                    y_m,
+                    needed_alt_amsl_m: None,
+                });
+            }
+            Some(h) if h + req.clearance_m >= req.ceiling_amsl_m => {
+                return Err(PlanError::NotConnected {
+                    which,
+                    x_m,
+                    y_m,
+                    needed_alt_amsl_m: Some(h + req.clearance_m),
+                });
+            }
+            Some(h) => lowest = lowest.max(h + req.clearance_m),
+        }
+    }
+    Ok(lowest)
+}
+
+/// The candidates of one slice: (graph length, skeleton polyline S, D, pixels..., G).
+struct SliceCandidates {
+    alt_m: f64,
+    lines: Vec<(f64, Vec<[f64; 3]>)>,
+    times: StageTimes,
+}
+
+/// Steps 1–4 at one slice: the free mask (dilated by the lateral margin), its skeleton,
+/// the graph and the candidates' skeleton polylines.
+fn slice_candidates(
+    grid: &ElevationGrid,
+    req: &PlanRequest,
+    h_s: f64,
+    k: usize,
+) -> Result<SliceCandidates, PlanError> {
+    let mut times = StageTimes::default();
+    let t = Instant::now();
+    let pts = [req.start_m, req.direction_m, req.goal_m];
+    let factor = resample_factor(grid, req.cell_m);
+    let mut mask = FreeMask::from_grid(grid, h_s, req.clearance_m, factor);
+    // Half a cell more than the margin: the bilinear ground within half a cell of a
+    // blocked cell can already reach its height.
+    let r = (req.lateral_margin_m / mask.cell_m() + 0.5).ceil() as usize;
+    let keep: Vec<(usize, usize)> = pts.iter().filter_map(|p| mask.cell_of(p[0], p[1])).collect();
+    mask.dilate_blocked(r, &keep);
+    times.free_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let skel = zhang_suen(&mask.cells, mask.width, mask.height);
+    times.thinning_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let labels = free_components(&mask);
+    let px = project_points(&mask, &skel, &labels, &pts).map_err(|(k, e)| {
+        let which = WHICH[k];
+        let (x_m, y_m) = (pts[k][0], pts[k][1]);
+        match e {
+            ProjectError::Outside => PlanError::OutsideDem { which, x_m, y_m },
+            _ => PlanError::NoCandidate,
+        }
+    })?;
+    let graph = SkeletonGraph::build(&mask, &skel, &px).reduced();
+    times.graph_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let nd = graph.defined[1];
+    let lines: Vec<(f64, Vec<[f64; 3]>)> = graph
+        .candidate_paths(k)
+        .iter()
+        .map(|(len, nodes)| {
+            // S, D, then the skeleton from D' on (the way S' -> D' only chose the
+            // topology: the curve leaves S towards D), then G.
+            let from = nodes.iter().position(|&n| n == nd).unwrap_or(0);
+            let mut line = vec![
+                [req.start_m[0], req.start_m[1], h_s],
+                [req.direction_m[0], req.direction_m[1], h_s],
+            ];
+            line.extend(graph.path_pixels(&nodes[from..]).iter().map(|&(c, r)| {
+                let (x, y) = mask.centre_m(c, r);
+                [x, y, h_s]
+            }));
+            line.push([req.goal_m[0], req.goal_m[1], h_s]);
+            (*len, line)
+        })
+        .collect();
+    times.candidates_s = t.elapsed().as_secs_f64();
+    Ok(SliceCandidates {
+        alt_m: h_s,
+        lines,
+        times,
+    })
+}
+
 /// [`plan_route`] reporting PSO progress as (generations done, generations in all
 /// swarms); the callback runs on worker threads and cannot change the result.
 pub fn plan_route_with_progress(
@@ -371,41 +604,64 @@ pub fn plan_route_with_progress(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<RouteLocal, PlanError> {
     check_request(grid, req)?;
-    let mut times = StageTimes::default();
-    let h_s = req.skeleton_alt_amsl_m;
-
     let t = Instant::now();
-    let factor = resample_factor(grid, req.cell_m);
-    let mask = FreeMask::from_grid(grid, h_s, req.clearance_m, factor);
-    times.free_s = t.elapsed().as_secs_f64();
-
-    let t = Instant::now();
-    let skel = zhang_suen(&mask.cells, mask.width, mask.height);
-    times.thinning_s = t.elapsed().as_secs_f64();
-
-    let t = Instant::now();
-    let pts = [req.start_m, req.direction_m, req.goal_m];
-    let labels = free_components(&mask);
-    let px = project_points(&mask, &skel, &labels, &pts).map_err(|(k, e)| {
-        let which = [Which::Start, Which::Direction, Which::Goal][k];
-        let (x_m, y_m) = (pts[k][0], pts[k][1]);
-        match e {
-            ProjectError::Outside => PlanError::OutsideDem { which, x_m, y_m },
-            ProjectError::Blocked => PlanError::InsideTerrain {
-                which,
-                x_m,
-                y_m,
-                skeleton_alt_amsl_m: h_s,
-            },
-            ProjectError::Disconnected => PlanError::NotConnected { which, x_m, y_m },
-            ProjectError::NoSkeleton => PlanError::NoSkeleton { which, x_m, y_m },
+    let lowest = lowest_connecting_alt(grid, req)?;
+    let slices_s = t.elapsed().as_secs_f64();
+    let floor = req.floor_amsl_m;
+    let auto: Vec<f64> = slice_altitudes_m(lowest, req.ceiling_amsl_m)
+        .into_iter()
+        .map(|h| h.max(floor))
+        .fold(Vec::new(), |mut v, h| {
+            if v.last() != Some(&h) {
+                v.push(h);
+            }
+            v
+        });
+    let mut notes = Vec::new();
+    let first = match req.skeleton_alt_amsl_m {
+        Some(h) if h > lowest => Some(vec![h]),
+        Some(h) => {
+            notes.push(format!(
+                "the skeleton altitude {h:.0} m AMSL does not connect the points (that needs \
+                 more than {lowest:.0} m); planned at the chosen slices instead"
+            ));
+            None
         }
-    })?;
-    let graph = SkeletonGraph::build(&mask, &skel, &px);
-    times.graph_s = t.elapsed().as_secs_f64();
+        None => None,
+    };
+    let attempt = match first {
+        Some(pref) => match plan_slices(grid, req, &pref, progress) {
+            Ok(r) if r.feasible => Ok(r),
+            _ => {
+                notes.push(format!(
+                    "no feasible route at the preferred skeleton altitude {:.0} m AMSL; \
+                     planned at the chosen slices instead",
+                    pref[0]
+                ));
+                plan_slices(grid, req, &auto, progress)
+            }
+        },
+        None => plan_slices(grid, req, &auto, progress),
+    };
+    let mut route = attempt?;
+    route.times.slices_s = slices_s;
+    route.notes = notes;
+    if !route.feasible {
+        let cost_params = cost_params(req);
+        let (binding, at) = binding_of(&route.cost, &cost_params);
+        return Err(PlanError::NoFeasibleRoute {
+            j_res: route.cost.j_res,
+            binding,
+            x_m: at[0],
+            y_m: at[1],
+            best: Box::new(route),
+        });
+    }
+    Ok(route)
+}
 
-    let t = Instant::now();
-    let cost = CostParams {
+fn cost_params(req: &PlanRequest) -> CostParams {
+    CostParams {
         clearance_m: req.clearance_m,
         ceiling_amsl_m: req.ceiling_amsl_m,
         floor_amsl_m: req.floor_amsl_m,
@@ -413,70 +669,153 @@ pub fn plan_route_with_progress(
         lateral_margin_m: req.lateral_margin_m,
         w_length: req.weights.0,
         w_turn: req.weights.1,
-    };
+        max_climb_deg: req.max_climb_deg,
+        max_descent_deg: req.max_descent_deg,
+    }
+}
+
+/// Candidates from every slice compete; the cheapest go to the swarm. Returns the best
+/// route found, feasible or not (the caller refuses an infeasible one).
+fn plan_slices(
+    grid: &ElevationGrid,
+    req: &PlanRequest,
+    slices: &[f64],
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<RouteLocal, PlanError> {
+    let mut times = StageTimes::default();
+    let rho = TURN_RADIUS_FILLET_FACTOR * req.turn_radius_m;
+    // Curvature is checked a little tighter than the turn radius, slopes a little
+    // inside the limits, so the waypoint step never meets a turn or a slope it cannot
+    // fly (see the constants).
+    let mut cost = cost_params(req);
+    cost.turn_radius_m = TURN_RADIUS_CHECK_FACTOR * req.turn_radius_m;
+    cost.max_climb_deg = req.max_climb_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
+    cost.max_descent_deg = req.max_descent_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
     let (x0, y0, x1, y1) = grid.extent_m();
-    let sk_cell = mask.cell_m();
-    let disturb_xy = 3.0 * sk_cell;
-    let disturb_z = (3.0 * sk_cell).min(0.25 * (req.ceiling_amsl_m - req.floor_amsl_m));
-    let problem = CurveProblem {
+    let cell = grid.cell_m() * resample_factor(grid, req.cell_m) as f64;
+    let disturb_xy = 3.0 * cell;
+    let disturb_z = (3.0 * cell).min(0.25 * (req.ceiling_amsl_m - req.floor_amsl_m));
+    let order = Some(req.order.unwrap_or(DEFAULT_ORDER));
+    let problem_at = |h_s: f64| CurveProblem {
         grid,
         head: [
             [req.start_m[0], req.start_m[1], h_s],
             [req.direction_m[0], req.direction_m[1], h_s],
         ],
         tail: [req.goal_m[0], req.goal_m[1], h_s],
-        order: req.order,
+        order,
+        fillet_m: Some(rho),
         cost,
         sample_step_m: 0.5 * grid.raster.dx.min(grid.raster.dy),
         lo: [x0, y0, req.floor_amsl_m],
         hi: [x1, y1, req.ceiling_amsl_m],
         disturb_m: [disturb_xy, disturb_xy, disturb_z],
     };
-    let paths = graph.candidate_paths(req.candidates);
-    let [ns, nd, ng] = [graph.defined[0], graph.defined[1], graph.defined[2]];
-    let mut candidates: Vec<(Candidate, Vec<f64>)> = paths
+    let per_slice = req.candidates.div_ceil(slices.len()).max(1);
+    let results: Vec<Result<SliceCandidates, PlanError>> = slices
         .par_iter()
-        .enumerate()
-        .map(|(rank, (len, nodes))| {
-            // The polyline S', junctions..., G' thinned by Douglas–Peucker; the kept
-            // junctions become the movable control points.
-            let inner: Vec<[f64; 2]> = nodes
-                .iter()
-                .filter(|&&n| n != ns && n != nd && n != ng)
-                .map(|&n| graph.nodes[n].pos_m)
-                .collect();
-            let mut line = vec![req.direction_m];
-            line.extend_from_slice(&inner);
-            line.push(req.goal_m);
-            let keep = douglas_peucker(&line, CONTROL_POINT_TOLERANCE_CELLS * sk_cell);
-            let movable: Vec<f64> = keep[1..keep.len() - 1]
-                .iter()
-                .flat_map(|&i| [line[i][0], line[i][1], h_s])
-                .collect();
-            let cost = problem.score(&movable);
-            let cand = Candidate {
-                rank,
-                graph_length_m: *len,
-                cost,
-                control_points_m: problem.control_points(&movable),
-            };
-            (cand, movable)
-        })
+        .map(|&h| slice_candidates(grid, req, h, per_slice))
         .collect();
-    times.candidates_s = t.elapsed().as_secs_f64();
-    if candidates.is_empty() && req.init == Init::Skeleton {
-        return Err(PlanError::NoCandidate);
+    let mut found: Vec<SliceCandidates> = Vec::new();
+    let mut first_err = None;
+    for r in results {
+        match r {
+            Ok(s) => found.push(s),
+            Err(e) => {
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    for s in &found {
+        times.free_s += s.times.free_s;
+        times.thinning_s += s.times.thinning_s;
+        times.graph_s += s.times.graph_s;
+        times.candidates_s += s.times.candidates_s;
+    }
+    let t = Instant::now();
+    // Shortcut with a lateral buffer first, so that rounding the corners does not cut
+    // into the ground the legs just clear; without it where that leaves no feasible
+    // curve (valleys narrower than the buffer).
+    let jobs: Vec<(usize, usize)> = found
+        .iter()
+        .enumerate()
+        .flat_map(|(si, s)| (0..s.lines.len()).map(move |ci| (si, ci)))
+        .collect();
+    let shortcut = |buffer_m: f64| -> Vec<(Candidate, Vec<f64>)> {
+        let limits = SightLimits {
+            clearance_m: req.clearance_m,
+            margin_m: req.lateral_margin_m + buffer_m,
+            ceiling_amsl_m: req.ceiling_amsl_m,
+            floor_amsl_m: req.floor_amsl_m,
+            step_m: 0.5 * grid.raster.dx.min(grid.raster.dy),
+        };
+        let mut out: Vec<(Candidate, Vec<f64>)> = jobs
+            .par_iter()
+            .map(|&(si, ci)| {
+                let s = &found[si];
+                let (len, line) = &s.lines[ci];
+                let mut verts = pull(grid, line, 1, &limits);
+                fix_departure(grid, &mut verts, rho, &limits);
+                fit_fillets(grid, &mut verts, 1, rho, &limits);
+                if std::env::var("PROBE").is_ok() {
+                    for k in 1..verts.len() - 1 {
+                        let (a, b, c) = (verts[k - 1], verts[k], verts[k + 1]);
+                        let u = [b[0] - a[0], b[1] - a[1]];
+                        let w = [c[0] - b[0], c[1] - b[1]];
+                        let cos = (u[0] * w[0] + u[1] * w[1]) / (u[0].hypot(u[1]) * w[0].hypot(w[1]));
+                        let th = cos.clamp(-1.0, 1.0).acos().to_degrees();
+                        if th > 60.0 {
+                            eprintln!("slice {:.0} cand {ci} vertex {k}/{} theta {th:.0} legs {:.0} {:.0} at {:?}", s.alt_m, verts.len(), u[0].hypot(u[1]), w[0].hypot(w[1]), b);
+                        }
+                    }
+                }
+                let problem = problem_at(s.alt_m);
+                let movable: Vec<f64> = verts[2..verts.len() - 1]
+                    .iter()
+                    .flat_map(|p| p.iter().copied())
+                    .collect();
+                let c = problem.score(&movable);
+                (
+                    Candidate {
+                        rank: ci,
+                        skeleton_alt_amsl_m: s.alt_m,
+                        graph_length_m: *len,
+                        cost: c,
+                        control_points_m: problem.control_points(&movable),
+                    },
+                    movable,
+                )
+            })
+            .collect();
+        // Different skeleton paths often shortcut to the same polyline.
+        let mut i = 0;
+        while i < out.len() {
+            if out[..i].iter().any(|o| o.1 == out[i].1 && o.0.skeleton_alt_amsl_m == out[i].0.skeleton_alt_amsl_m) {
+                out.remove(i);
+            } else {
+                i += 1;
+            }
+        }
+        out
+    };
+    let mut scored = shortcut(0.25 * rho);
+    if scored.iter().all(|c| !c.0.cost.feasible) {
+        scored.extend(shortcut(0.0));
+    }
+    times.candidates_s += t.elapsed().as_secs_f64();
+    if scored.is_empty() && req.init == Init::Skeleton {
+        return Err(first_err.unwrap_or(PlanError::NoCandidate));
     }
 
-    // The cheapest candidates by fitness (ties: by rank) go to PSO.
+    // The cheapest candidates by fitness (ties: slice, then rank) go to PSO.
     let t = Instant::now();
-    let mut order: Vec<usize> = (0..candidates.len()).collect();
-    order.sort_by(|&a, &b| {
-        candidates[a]
+    let mut order_idx: Vec<usize> = (0..scored.len()).collect();
+    order_idx.sort_by(|&a, &b| {
+        scored[a]
             .0
             .cost
             .fitness
-            .total_cmp(&candidates[b].0.cost.fitness)
+            .total_cmp(&scored[b].0.cost.fitness)
             .then(a.cmp(&b))
     });
     let params = PsoParams {
@@ -486,18 +825,19 @@ pub fn plan_route_with_progress(
         c1: req.c1,
         c2: req.c2,
     };
-    let centre = [
-        0.5 * (req.start_m[0] + req.goal_m[0]),
-        0.5 * (req.start_m[1] + req.goal_m[1]),
-        req.floor_amsl_m,
-    ];
-    let swarms: Vec<usize> = match req.init {
-        Init::Skeleton => order.iter().copied().take(req.optimize_best).collect(),
-        _ => (0..req.optimize_best).collect(),
+    let base_alt = slices[0];
+    let swarms: Vec<Option<usize>> = match req.init {
+        Init::Skeleton => order_idx
+            .iter()
+            .copied()
+            .take(req.optimize_best)
+            .map(Some)
+            .collect(),
+        _ => (0..req.optimize_best).map(|_| None).collect(),
     };
     let done = std::sync::atomic::AtomicUsize::new(0);
     let total = swarms.len() * req.generations;
-    let results: Vec<(Option<usize>, pso::PsoResult)> = swarms
+    let results: Vec<(Option<usize>, f64, pso::PsoResult)> = swarms
         .par_iter()
         .enumerate()
         .map(|(i, &c)| {
@@ -506,29 +846,24 @@ pub fn plan_route_with_progress(
             let mut rng = ChaCha8Rng::seed_from_u64(
                 req.seed ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
             );
-            let (from, init) = match req.init {
-                Init::Skeleton => {
-                    let m = &candidates[c].1;
-                    (
-                        Some(c),
-                        pso::swarm_around(m, req.particles, centre, &mut rng),
-                    )
+            let alt = c.map_or(base_alt, |c| scored[c].0.skeleton_alt_amsl_m);
+            let problem = problem_at(alt);
+            let init = match (req.init, c) {
+                (Init::Skeleton, Some(c)) => {
+                    pso::swarm_near(&scored[c].1, req.particles, problem.disturb_m, &mut rng)
                 }
-                Init::Random => (
-                    None,
-                    pso::swarm_random(&problem, req.particles, BASELINE_MOVABLE_POINTS, &mut rng),
-                ),
-                Init::Line => (
-                    None,
-                    pso::swarm_line(&problem, req.particles, BASELINE_MOVABLE_POINTS, &mut rng),
-                ),
+                (Init::Line, _) => {
+                    pso::swarm_line(&problem, req.particles, BASELINE_MOVABLE_POINTS, &mut rng)
+                }
+                _ => pso::swarm_random(&problem, req.particles, BASELINE_MOVABLE_POINTS, &mut rng),
             };
             let tick = || {
                 let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress(d, total);
             };
             (
-                from,
+                c,
+                alt,
                 pso::optimize_with_progress(&problem, init, &params, &mut rng, &tick),
             )
         })
@@ -536,37 +871,30 @@ pub fn plan_route_with_progress(
     times.pso_s = t.elapsed().as_secs_f64();
     let mut best = 0;
     for (i, r) in results.iter().enumerate() {
-        if r.1.best_cost.fitness < results[best].1.best_cost.fitness {
+        if r.2.best_cost.fitness < results[best].2.best_cost.fitness {
             best = i;
         }
     }
-    let (from_candidate, win) = results.into_iter().nth(best).expect("optimize_best >= 1");
+    let (from_candidate, alt, win) = results.into_iter().nth(best).expect("optimize_best >= 1");
+    let problem = problem_at(alt);
     let curve = problem.curve(&win.best);
     let samples_m = curve.sample(problem.sample_step_m);
     let cost = evaluate(grid, &samples_m, &problem.cost);
-    let route = RouteLocal {
+    Ok(RouteLocal {
         control_points_m: curve.control_points.clone(),
         order: curve.order,
         knots: curve.knots.clone(),
         samples_m,
         cost,
         feasible: cost.feasible,
-        candidates: candidates.drain(..).map(|c| c.0).collect(),
+        candidates: scored.into_iter().map(|c| c.0).collect(),
         from_candidate,
         convergence: win.convergence,
         seed: req.seed,
+        skeleton_alt_amsl_m: alt,
+        notes: Vec::new(),
         times,
-    };
-    if !route.feasible {
-        return Err(PlanError::NoFeasibleRoute {
-            j_res: cost.j_res,
-            min_agl_m: cost.min_agl_m,
-            hit_x_m: cost.worst_xy_m[0],
-            hit_y_m: cost.worst_xy_m[1],
-            best: Box::new(route),
-        });
-    }
-    Ok(route)
+    })
 }
 
 #[cfg(test)]
@@ -595,7 +923,7 @@ mod tests {
             [3_000.0, 2_000.0],
             [3_500.0, 2_300.0],
             [17_000.0, 10_000.0],
-            600.0,
+            Some(600.0),
             100.0,
             900.0,
             300.0,
@@ -608,24 +936,32 @@ mod tests {
     #[test]
     fn the_route_goes_through_the_pass_and_is_reproducible() {
         let g = wall_with_pass();
-        let a = plan_route(&g, &request()).unwrap();
-        assert!(a.feasible);
-        // Where the route crosses the wall's axis (x = 10 km) it is inside the pass.
-        for w in a.samples_m.windows(2) {
-            if (w[0][0] - 10_000.0) * (w[1][0] - 10_000.0) <= 0.0 {
-                assert!(
-                    (5_000.0..=7_000.0).contains(&w[0][1]),
-                    "crosses at {:?}",
-                    w[0]
-                );
+        for pref in [Some(600.0), None] {
+            let mut req = request();
+            req.skeleton_alt_amsl_m = pref;
+            let a = plan_route(&g, &req).unwrap();
+            assert!(a.feasible);
+            // Where the route crosses the wall's axis (x = 10 km) it is inside the pass.
+            for w in a.samples_m.windows(2) {
+                if (w[0][0] - 10_000.0) * (w[1][0] - 10_000.0) <= 0.0 {
+                    assert!(
+                        (5_000.0..=7_000.0).contains(&w[0][1]),
+                        "crosses at {:?}",
+                        w[0]
+                    );
+                }
             }
+            let b = plan_route(&g, &req).unwrap();
+            assert_eq!(a.samples_m, b.samples_m);
+            assert_eq!(a.convergence, b.convergence);
+            let h = a.skeleton_alt_amsl_m;
+            if let Some(p) = pref {
+                assert_eq!(h, p);
+            }
+            assert_eq!(a.samples_m[0], [3_000.0, 2_000.0, h]);
+            assert_eq!(*a.samples_m.last().unwrap(), [17_000.0, 10_000.0, h]);
+            assert_eq!(a.knots.len(), a.control_points_m.len() + a.order);
         }
-        let b = plan_route(&g, &request()).unwrap();
-        assert_eq!(a.samples_m, b.samples_m);
-        assert_eq!(a.convergence, b.convergence);
-        assert_eq!(a.samples_m[0], [3_000.0, 2_000.0, 600.0]);
-        assert_eq!(*a.samples_m.last().unwrap(), [17_000.0, 10_000.0, 600.0]);
-        assert_eq!(a.knots.len(), a.control_points_m.len() + a.order);
     }
 
     #[test]
@@ -633,13 +969,20 @@ mod tests {
         let g = wall_with_pass();
         let mut r = request();
         r.start_m = [10_000.0, 2_000.0];
-        assert!(matches!(
-            plan_route(&g, &r),
-            Err(PlanError::InsideTerrain {
-                which: Which::Start,
-                ..
-            })
-        ));
+        let e = plan_route(&g, &r).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                PlanError::InsideTerrain {
+                    which: Which::Start,
+                    needed_alt_amsl_m: Some(2100.0),
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("raise the ceiling"), "{e}");
+        assert!(!e.to_string().contains("--"), "{e}");
         let mut r = request();
         r.goal_m = [25_000.0, 2_000.0];
         assert!(matches!(
@@ -649,25 +992,13 @@ mod tests {
                 ..
             })
         ));
-        // A skeleton altitude of 150 m with 100 m clearance over a 100 m plain: nothing
-        // is free, and the start is the first point checked.
-        let mut r = request();
-        r.skeleton_alt_amsl_m = 150.0;
-        r.floor_amsl_m = 100.0;
-        assert!(matches!(
-            plan_route(&g, &r),
-            Err(PlanError::InsideTerrain {
-                which: Which::Start,
-                ..
-            })
-        ));
         let mut r = request();
         r.ceiling_amsl_m = 500.0;
         assert!(matches!(plan_route(&g, &r), Err(PlanError::BadRequest(_))));
     }
 
     #[test]
-    fn a_closed_wall_disconnects_the_goal() {
+    fn a_closed_wall_disconnects_the_goal_and_says_how_high_it_is() {
         let mut g = wall_with_pass();
         let w = g.width();
         for r in 0..g.height() {
@@ -675,19 +1006,94 @@ mod tests {
                 g.raster.heights_m[r * w + c] = 2000.0;
             }
         }
-        assert!(matches!(
-            plan_route(&g, &request()),
-            Err(PlanError::NotConnected {
-                which: Which::Goal,
-                ..
-            })
-        ));
+        // The wall is 2000 m everywhere; with 100 m clearance the goal is reached only
+        // above 2100 m, over the 900 m ceiling.
+        let e = plan_route(&g, &request()).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                PlanError::NotConnected {
+                    which: Which::Goal,
+                    needed_alt_amsl_m: Some(h),
+                    ..
+                } if h == 2100.0
+            ),
+            "{e:?}"
+        );
+    }
+
+    /// The pass is at 500 m (the plain at 100 m, the wall at 2000 m): with 100 m
+    /// clearance the lowest connecting altitude is 600 m. A preference of 550 m does
+    /// not connect; the planner says so and plans higher.
+    #[test]
+    fn the_slice_is_chosen_above_the_pass() {
+        let mut g = wall_with_pass();
+        let w = g.width();
+        for r in 0..g.height() {
+            let y = 12_000.0 - (r as f64 + 0.5) * 50.0;
+            for c in 180..220 {
+                if (5_000.0..=7_000.0).contains(&y) {
+                    g.raster.heights_m[r * w + c] = 500.0;
+                }
+            }
+        }
+        let mut req = request();
+        req.ceiling_amsl_m = 1400.0;
+        assert_eq!(lowest_connecting_alt(&g, &req).unwrap(), 600.0);
+        req.skeleton_alt_amsl_m = Some(550.0);
+        let r = plan_route(&g, &req).unwrap();
+        assert!(r.skeleton_alt_amsl_m > 600.0, "{}", r.skeleton_alt_amsl_m);
+        assert!(r.notes[0].contains("550"), "{:?}", r.notes);
+        assert!(r.feasible);
+    }
+
+    /// A valley 5 DEM cells (250 m) wide through a wall: max-pooling to 400 m cells
+    /// would close it; at the DEM's own cells it stays open and the route uses it.
+    #[test]
+    fn a_narrow_valley_stays_open() {
+        let mut g = wall_with_pass();
+        let w = g.width();
+        for r in 0..g.height() {
+            let y = 12_000.0 - (r as f64 + 0.5) * 50.0;
+            for c in 180..220 {
+                g.raster.heights_m[r * w + c] = if (5_875.0..6_125.0).contains(&y) {
+                    100.0
+                } else {
+                    2000.0
+                };
+            }
+        }
+        let coarse = FreeMask::from_grid(&g, 600.0, 100.0, 8);
+        let labels = free_components(&coarse);
+        let (a, b) = (coarse.cell_of(3_000.0, 2_000.0).unwrap(), coarse.cell_of(17_000.0, 10_000.0).unwrap());
+        assert_ne!(
+            labels[a.1 * coarse.width + a.0],
+            labels[b.1 * coarse.width + b.0],
+            "max-pooling closes the valley"
+        );
+        let mut req = request();
+        req.turn_radius_m = 100.0;
+        req.skeleton_alt_amsl_m = None;
+        let r = plan_route(&g, &req).unwrap();
+        assert!(r.feasible);
+        for s in r.samples_m.windows(2) {
+            if (s[0][0] - 10_000.0) * (s[1][0] - 10_000.0) <= 0.0 {
+                assert!((5_875.0..6_125.0).contains(&s[0][1]), "{:?}", s[0]);
+            }
+        }
     }
 
     #[test]
-    fn douglas_peucker_keeps_the_corner() {
-        let pts = [[0.0, 0.0], [1.0, 0.1], [2.0, 0.0], [2.0, 5.0]];
-        assert_eq!(douglas_peucker(&pts, 0.5), vec![0, 2, 3]);
-        assert_eq!(douglas_peucker(&pts, 0.05), vec![0, 1, 2, 3]);
+    fn an_impossible_turn_is_refused_with_the_turn_radius_binding() {
+        let g = wall_with_pass();
+        let mut req = request();
+        req.turn_radius_m = 1.0e6;
+        req.generations = 2;
+        match plan_route(&g, &req) {
+            Err(PlanError::NoFeasibleRoute { binding, .. }) => {
+                assert!(matches!(binding, Binding::TurnRadius { .. }), "{binding:?}")
+            }
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -50,6 +50,11 @@ pub struct CurveProblem<'a> {
     pub tail: [f64; 3],
     /// B-spline order K; `None` = number of control points (a Bézier curve).
     pub order: Option<usize>,
+    /// When set, S, D, the particle's points and G are the *vertices* of a polyline
+    /// whose corners become fillets of this radius (see [`super::shortcut`]); the
+    /// B-spline's control points are those of the rounded polyline. `None`: they are
+    /// the control points themselves (the paper's curve).
+    pub fillet_m: Option<f64>,
     pub cost: CostParams,
     /// Largest chord between curve samples.
     pub sample_step_m: f64,
@@ -63,11 +68,20 @@ pub struct CurveProblem<'a> {
 impl CurveProblem<'_> {
     /// Control points S, D, movable..., G of a particle.
     pub fn control_points(&self, x: &[f64]) -> Vec<[f64; 3]> {
-        let mut cps = Vec::with_capacity(x.len() / 3 + 3);
-        cps.extend_from_slice(&self.head);
-        cps.extend(x.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-        cps.push(self.tail);
-        cps
+        let v = self.vertices(x);
+        match self.fillet_m {
+            Some(r) => super::shortcut::fillet_polygon(&v, r),
+            None => v,
+        }
+    }
+
+    /// S, D, the particle's points, G.
+    pub fn vertices(&self, x: &[f64]) -> Vec<[f64; 3]> {
+        let mut v = Vec::with_capacity(x.len() / 3 + 3);
+        v.extend_from_slice(&self.head);
+        v.extend(x.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+        v.push(self.tail);
+        v
     }
 
     /// The curve of a particle; an order larger than the point count is capped to it.
@@ -207,6 +221,31 @@ pub fn swarm_around(
     out
 }
 
+/// A swarm for fine-tuning a safe candidate: the candidate itself plus `n − 1` copies
+/// with every coordinate moved by an offset uniform in ±`spread_m` of its axis. (Eq.
+/// 18's factors in (0.8, 1.2) about the mission centre move a point by up to a fifth of
+/// its distance from the centre, kilometres on a real mission: right for exploring from
+/// the skeleton's rough control points, but it throws away a candidate that is already
+/// a safe, short polyline.)
+pub fn swarm_near(
+    candidate: &[f64],
+    n: usize,
+    spread_m: [f64; 3],
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec<f64>> {
+    let mut out = vec![candidate.to_vec()];
+    for _ in 1..n {
+        out.push(
+            candidate
+                .iter()
+                .enumerate()
+                .map(|(d, &v)| v + rng.random_range(-1.0..=1.0) * spread_m[d % 3])
+                .collect(),
+        );
+    }
+    out
+}
+
 /// Method II: `n` particles of `m` control points uniform in the search box.
 pub fn swarm_random(
     problem: &CurveProblem<'_>,
@@ -274,6 +313,7 @@ mod tests {
             head: [[200.0, 1000.0, 500.0], [300.0, 1000.0, 500.0]],
             tail: [1800.0, 1000.0, 500.0],
             order: None,
+            fillet_m: None,
             cost: CostParams {
                 clearance_m: 50.0,
                 ceiling_amsl_m: 700.0,
@@ -282,6 +322,8 @@ mod tests {
                 lateral_margin_m: 0.0,
                 w_length: 0.8,
                 w_turn: 0.2,
+                max_climb_deg: None,
+                max_descent_deg: None,
             },
             sample_step_m: 10.0,
             lo: [0.0, 0.0, 300.0],

@@ -21,6 +21,8 @@ pub struct GeoPoint {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RouteCandidate {
     pub rank: usize,
+    /// The slice the candidate was found at.
+    pub skeleton_alt_amsl_m: f64,
     pub graph_length_m: f64,
     pub cost: CostTerms,
     pub control_points: Vec<GeoPoint>,
@@ -40,6 +42,10 @@ pub struct Route {
     pub from_candidate: Option<usize>,
     pub convergence: Vec<f64>,
     pub seed: u64,
+    /// The slice the route was planned at (S, D and G are at this altitude).
+    pub skeleton_alt_amsl_m: f64,
+    /// What the planner decided on the user's behalf, in plain words.
+    pub notes: Vec<String>,
     /// WKT of the local frame the `*_local` coordinates are in.
     pub local_frame: String,
     pub control_points_local: Vec<[f64; 3]>,
@@ -68,6 +74,7 @@ impl Route {
             .map(|c| {
                 Ok(RouteCandidate {
                     rank: c.rank,
+                    skeleton_alt_amsl_m: c.skeleton_alt_amsl_m,
                     graph_length_m: c.graph_length_m,
                     cost: c.cost,
                     control_points: to_geo(frame, &c.control_points_m)?,
@@ -85,6 +92,8 @@ impl Route {
             from_candidate: r.from_candidate,
             convergence: r.convergence.clone(),
             seed: r.seed,
+            skeleton_alt_amsl_m: r.skeleton_alt_amsl_m,
+            notes: r.notes.clone(),
             local_frame: frame.wkt().to_string(),
             control_points_local: r.control_points_m.clone(),
             samples_local: r.samples_m.clone(),
