@@ -91,6 +91,17 @@ const OTHERS: [Mission; 4] = [
 ];
 
 fn run_route(m: &Mission, out: &Path, extra: &[&str]) -> Output {
+    run_route_with(m, out, extra, true)
+}
+
+/// `with_alt = false` leaves the skeleton altitude to the planner.
+fn run_route_with(m: &Mission, out: &Path, extra: &[&str], with_alt: bool) -> Output {
+    let alt = m.skeleton_alt_m.to_string();
+    let pref: &[&str] = if with_alt {
+        &["--skeleton-alt", &alt]
+    } else {
+        &[]
+    };
     let mut c = Command::new(bin());
     c.arg("route")
         .arg("--dem")
@@ -103,7 +114,7 @@ fn run_route(m: &Mission, out: &Path, extra: &[&str]) -> Output {
             "--goal",
             m.goal,
         ])
-        .args(["--skeleton-alt", &m.skeleton_alt_m.to_string()])
+        .args(pref)
         .args(["--clearance", &m.clearance_m.to_string()])
         .args(["--ceiling", &m.ceiling_m.to_string()])
         .args(["--turn-radius", &m.turn_radius_m.to_string()])
@@ -146,6 +157,9 @@ fn circumradius(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
 fn check_route(m: &Mission, path: &Path, grid: &ElevationGrid, frame: &LocalFrame) {
     let r: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
     assert_eq!(r["cost"]["feasible"], true);
+    // The slice the route was planned at: S and G are at it, and it is in the band.
+    let slice = r["skeleton_alt_amsl_m"].as_f64().unwrap();
+    assert!(slice <= m.ceiling_m, "slice {slice}");
     let samples: Vec<[f64; 3]> = r["samples_local"]
         .as_array()
         .unwrap()
@@ -161,8 +175,8 @@ fn check_route(m: &Mission, path: &Path, grid: &ElevationGrid, frame: &LocalFram
     let last = samples[samples.len() - 1];
     assert!((first[0] - s[0]).abs() < 1e-6 && (first[1] - s[1]).abs() < 1e-6);
     assert!((last[0] - g[0]).abs() < 1e-6 && (last[1] - g[1]).abs() < 1e-6);
-    assert_eq!(first[2], m.skeleton_alt_m);
-    assert_eq!(last[2], m.skeleton_alt_m);
+    assert_eq!(first[2], slice);
+    assert_eq!(last[2], slice);
     let (min_h, _) = grid.raster.min_max_m().unwrap();
     let floor = (min_h + m.clearance_m).min(m.skeleton_alt_m);
     for w in samples.windows(2) {
@@ -257,6 +271,23 @@ fn every_other_shipped_dem_gets_a_feasible_route() {
 }
 
 #[test]
+fn every_shipped_dem_gets_a_feasible_route_without_a_skeleton_altitude() {
+    let dir = tempfile::tempdir().unwrap();
+    for m in std::iter::once(&RAINIER).chain(&OTHERS) {
+        let out = dir.path().join(format!("{}.route.json", m.dem));
+        let o = run_route_with(m, &out, &[], false);
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            m.dem,
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let (grid, frame) = grid_of(m);
+        check_route(m, &out, &grid, &frame);
+    }
+}
+
+#[test]
 fn baseline_inits_and_a_low_order_also_plan() {
     let dir = tempfile::tempdir().unwrap();
     let m = &OTHERS[1];
@@ -289,8 +320,9 @@ fn a_start_inside_the_mountain_is_refused_with_its_name_and_what_to_change() {
     assert_eq!(o.status.code(), Some(4));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("start") && err.contains("46.85"), "{err}");
+    // What to change, in the spec's words, not as command-line flags.
     assert!(
-        err.contains("--skeleton-alt") && err.contains("--clearance"),
+        err.contains("raise the ceiling") && err.contains("clearance") && !err.contains("--"),
         "{err}"
     );
     assert!(!out.exists());

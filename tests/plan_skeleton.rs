@@ -27,7 +27,15 @@ fn skeleton_tif_is_the_zhang_suen_skeleton_of_free_tif() {
         .arg("skeleton")
         .arg("--dem")
         .arg(&dem)
-        .args(["--alt", "2200", "--clearance", "150", "--out-dir"])
+        .args([
+            "--alt",
+            "2200",
+            "--clearance",
+            "150",
+            "--cell",
+            "391",
+            "--out-dir",
+        ])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -39,7 +47,7 @@ fn skeleton_tif_is_the_zhang_suen_skeleton_of_free_tif() {
     assert_eq!(skel, zhang_suen_full_scan(&free, w, h));
     // The same grid as the planner's: the free mask of the library on the DEM's grid.
     let (grid, frame) = Dem::open(&dem).unwrap().elevation_grid().unwrap();
-    let mask = FreeMask::from_grid(&grid, 2200.0, 150.0, resample_factor(&grid, None));
+    let mask = FreeMask::from_grid(&grid, 2200.0, 150.0, resample_factor(&grid, Some(391.0)));
     assert_eq!((mask.width, mask.height), (w, h));
     assert_eq!(mask.geo_transform(), gt);
     assert_eq!(mask.cells, free);
@@ -63,6 +71,11 @@ fn skeleton_tif_is_the_zhang_suen_skeleton_of_free_tif() {
     }
 }
 
+/// A skeleton cell of about 1/300 of the DEM's longer side, in whole DEM cells.
+fn coarse_cell_m(grid: &mavplan::terrain::ElevationGrid) -> f64 {
+    grid.width().max(grid.height()).div_ceil(300) as f64 * grid.cell_m()
+}
+
 #[test]
 fn active_set_equals_full_scan_on_real_masks() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("dem");
@@ -78,7 +91,9 @@ fn active_set_equals_full_scan_on_real_masks() {
             .elevation_grid()
             .unwrap();
         for alt in alts {
-            for cell in [None, Some(2.0 * grid.cell_m())] {
+            // About 300 cells across (the oracle is slow on full-size masks), and two
+            // DEM cells.
+            for cell in [Some(coarse_cell_m(&grid)), Some(2.0 * grid.cell_m())] {
                 let m = FreeMask::from_grid(&grid, alt, 0.0, resample_factor(&grid, cell));
                 assert_eq!(
                     zhang_suen(&m.cells, m.width, m.height),
@@ -107,62 +122,64 @@ fn skeleton_graphs_of_real_masks_keep_the_skeletons_connectivity() {
             .elevation_grid()
             .unwrap();
         for alt in alts {
-            let m = FreeMask::from_grid(&grid, alt, 0.0, resample_factor(&grid, None));
-            let sk = zhang_suen(&m.cells, m.width, m.height);
-            let g = SkeletonGraph::build(&m, &sk, &[]);
-            report.push(format!("{name} {alt}: {} dead ends", g.dead_ends));
-            assert_eq!(g.dead_ends, 0, "{name} at {alt} m");
-            // Nodes in one 8-connected skeleton piece are connected in the graph too.
-            let (w, h) = (m.width, m.height);
-            let mut piece = vec![usize::MAX; w * h];
-            let mut npieces = 0;
-            for s0 in 0..w * h {
-                if sk[s0] == 0 || piece[s0] != usize::MAX {
-                    continue;
-                }
-                let mut stack = vec![s0];
-                piece[s0] = npieces;
-                while let Some(i) = stack.pop() {
-                    let (c, r) = ((i % w) as isize, (i / w) as isize);
-                    for dr in -1..=1 {
-                        for dc in -1..=1 {
-                            let (cc, rr) = (c + dc, r + dr);
-                            if cc < 0 || rr < 0 || cc >= w as isize || rr >= h as isize {
-                                continue;
-                            }
-                            let j = rr as usize * w + cc as usize;
-                            if sk[j] == 1 && piece[j] == usize::MAX {
-                                piece[j] = npieces;
-                                stack.push(j);
+            for cell in [Some(coarse_cell_m(&grid)), None] {
+                let m = FreeMask::from_grid(&grid, alt, 0.0, resample_factor(&grid, cell));
+                let sk = zhang_suen(&m.cells, m.width, m.height);
+                let g = SkeletonGraph::build(&m, &sk, &[]);
+                report.push(format!("{name} {alt}: {} dead ends", g.dead_ends));
+                assert_eq!(g.dead_ends, 0, "{name} at {alt} m");
+                // Nodes in one 8-connected skeleton piece are connected in the graph too.
+                let (w, h) = (m.width, m.height);
+                let mut piece = vec![usize::MAX; w * h];
+                let mut npieces = 0;
+                for s0 in 0..w * h {
+                    if sk[s0] == 0 || piece[s0] != usize::MAX {
+                        continue;
+                    }
+                    let mut stack = vec![s0];
+                    piece[s0] = npieces;
+                    while let Some(i) = stack.pop() {
+                        let (c, r) = ((i % w) as isize, (i / w) as isize);
+                        for dr in -1..=1 {
+                            for dc in -1..=1 {
+                                let (cc, rr) = (c + dc, r + dr);
+                                if cc < 0 || rr < 0 || cc >= w as isize || rr >= h as isize {
+                                    continue;
+                                }
+                                let j = rr as usize * w + cc as usize;
+                                if sk[j] == 1 && piece[j] == usize::MAX {
+                                    piece[j] = npieces;
+                                    stack.push(j);
+                                }
                             }
                         }
                     }
+                    npieces += 1;
                 }
-                npieces += 1;
-            }
-            let mut uf: Vec<usize> = (0..g.nodes.len()).collect();
-            fn find(uf: &mut [usize], x: usize) -> usize {
-                let mut x = x;
-                while uf[x] != x {
-                    uf[x] = uf[uf[x]];
-                    x = uf[x];
+                let mut uf: Vec<usize> = (0..g.nodes.len()).collect();
+                fn find(uf: &mut [usize], x: usize) -> usize {
+                    let mut x = x;
+                    while uf[x] != x {
+                        uf[x] = uf[uf[x]];
+                        x = uf[x];
+                    }
+                    x
                 }
-                x
-            }
-            for s in &g.segments {
-                let (a, b) = (find(&mut uf, s.a), find(&mut uf, s.b));
-                uf[a] = b;
-            }
-            let mut root_of_piece = std::collections::HashMap::new();
-            for (i, n) in g.nodes.iter().enumerate() {
-                let (c, r) = n.pixels[0];
-                let pc = piece[r * w + c];
-                let root = find(&mut uf, i);
-                let want = *root_of_piece.entry(pc).or_insert(root);
-                assert_eq!(
-                    root, want,
-                    "{name} at {alt} m: a skeleton piece splits in the graph"
-                );
+                for s in &g.segments {
+                    let (a, b) = (find(&mut uf, s.a), find(&mut uf, s.b));
+                    uf[a] = b;
+                }
+                let mut root_of_piece = std::collections::HashMap::new();
+                for (i, n) in g.nodes.iter().enumerate() {
+                    let (c, r) = n.pixels[0];
+                    let pc = piece[r * w + c];
+                    let root = find(&mut uf, i);
+                    let want = *root_of_piece.entry(pc).or_insert(root);
+                    assert_eq!(
+                        root, want,
+                        "{name} at {alt} m: a skeleton piece splits in the graph"
+                    );
+                }
             }
         }
     }

@@ -538,10 +538,7 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         )
     })?;
     summary(&name, &out_dir, &mission, &report, &aircraft, &local.cost);
-    println!(
-        "  skeleton slice   {:.0} m AMSL",
-        local.skeleton_alt_amsl_m
-    );
+    println!("  skeleton slice   {:.0} m AMSL", local.skeleton_alt_amsl_m);
     for n in &local.notes {
         println!("  note: {n}");
     }

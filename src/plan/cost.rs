@@ -162,8 +162,12 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
         }
     }
     let kappa_max = 1.0 / p.turn_radius_m;
-    let up = p.max_climb_deg.map_or(f64::INFINITY, |d| d.to_radians().tan());
-    let down = p.max_descent_deg.map_or(f64::INFINITY, |d| d.to_radians().tan());
+    let up = p
+        .max_climb_deg
+        .map_or(f64::INFINITY, |d| d.to_radians().tan());
+    let down = p
+        .max_descent_deg
+        .map_or(f64::INFINITY, |d| d.to_radians().tan());
     let mut sharp = 0usize;
     let mut kappa_hi = 0.0f64;
     let mut kappa_xy = worst;

@@ -247,14 +247,23 @@ mod tests {
         for y in 0..7 {
             for x in 0..7 {
                 let blocked = (2..=4).contains(&x) && (2..=4).contains(&y)
-                    || x == 0 || y == 0 || x == 6 || y == 6;
+                    || x == 0
+                    || y == 0
+                    || x == 6
+                    || y == 6;
                 assert_eq!(m.get(x, y), (!blocked) as u8, "({x}, {y})");
             }
         }
-        let mut k = FreeMask { cells: vec![1; 49], ..m.clone() };
+        let mut k = FreeMask {
+            cells: vec![1; 49],
+            ..m.clone()
+        };
         k.cells[3 * 7 + 3] = 0;
         k.dilate_blocked(1, &[(2, 2)]);
-        assert_eq!((k.get(2, 2), k.get(1, 1), k.get(3, 3), k.get(4, 4)), (1, 1, 0, 0));
+        assert_eq!(
+            (k.get(2, 2), k.get(1, 1), k.get(3, 3), k.get(4, 4)),
+            (1, 1, 0, 0)
+        );
     }
 
     #[test]

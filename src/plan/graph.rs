@@ -380,7 +380,10 @@ impl SkeletonGraph {
                 continue;
             }
             let (e1, e2) = (inc[v][0], inc[v][1]);
-            let (s1, s2) = (segs[e1].as_ref().expect("alive"), segs[e2].as_ref().expect("alive"));
+            let (s1, s2) = (
+                segs[e1].as_ref().expect("alive"),
+                segs[e2].as_ref().expect("alive"),
+            );
             let a = if s1.a == v { s1.b } else { s1.a };
             let b = if s2.a == v { s2.b } else { s2.a };
             if a == b || a == v || b == v {

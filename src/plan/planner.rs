@@ -1,11 +1,21 @@
 //! The planner: every step of the method in order, on an [`ElevationGrid`] in local
 //! metres. Pure: it never opens a file (the CLI converts coordinates and writes output).
 //!
-//! Altitudes: S, D and G are fixed control points at the skeleton altitude h_s, like
-//! the skeleton candidates' control points (method.md §4). The planner checks that h_s
-//! is free (terrain + clearance < h_s) at all three, so the route's first and last
-//! points are safe; the mission step adds the vertical climb from the ground to the
-//! route's first altitude and the descent at the goal.
+//! Order of work (docs/method.md has the reasons and the measurements):
+//! 1. the lowest altitude at which S, D and G are connected through free air (a priority
+//!    flood at the DEM's own cells) and a few slices above it up to the ceiling, or the
+//!    user's preferred slice when it connects;
+//! 2. per slice: free mask at the DEM's cells dilated by the lateral margin, Zhang–Suen,
+//!    graph without spurs, Yen's candidates;
+//! 3. per candidate: its skeleton pixels string-pulled into a safe polyline, the
+//!    departure after D made flyable, fillets fitted, a cubic B-spline on the rounded
+//!    polyline; candidates of all slices compete on cost;
+//! 4. PSO fine-tunes the polyline's corners in 3-D from the cheapest candidates; the
+//!    best feasible candidate is the fallback.
+//!
+//! Altitudes: S, D and G are at the winning slice's altitude h_s, which is free at all
+//! three; the mission step adds the vertical climb from the ground to the route's first
+//! altitude and the descent at the goal.
 
 use std::time::Instant;
 
@@ -18,7 +28,7 @@ use super::free::{FreeMask, resample_factor};
 use super::graph::{ProjectError, SkeletonGraph, free_components, project_points};
 use super::pso::{self, CurveProblem, PsoParams};
 use super::shortcut::{SightLimits, fit_fillets, fix_departure, pull};
-use super::slice::{bottlenecks_m, slice_altitudes_m};
+use super::slice::{bottleneck_paths, slice_altitudes_m};
 use super::thinning::zhang_suen;
 use crate::terrain::ElevationGrid;
 
@@ -428,7 +438,10 @@ fn check_request(grid: &ElevationGrid, r: &PlanRequest) -> Result<(), PlanError>
             r.floor_amsl_m, r.ceiling_amsl_m
         ));
     }
-    for (name, v) in [("max climb", r.max_climb_deg), ("max descent", r.max_descent_deg)] {
+    for (name, v) in [
+        ("max climb", r.max_climb_deg),
+        ("max descent", r.max_descent_deg),
+    ] {
         if let Some(d) = v
             && !(d > 0.0 && d <= 90.0)
         {
@@ -467,9 +480,18 @@ pub fn plan_route(grid: &ElevationGrid, req: &PlanRequest) -> Result<RouteLocal,
 
 const WHICH: [Which; 3] = [Which::Start, Which::Direction, Which::Goal];
 
-/// The lowest altitude at which the points are connected (and each is free), or why
-/// there is none below the ceiling.
+#[cfg(test)]
 fn lowest_connecting_alt(grid: &ElevationGrid, req: &PlanRequest) -> Result<f64, PlanError> {
+    lowest_and_window(grid, req).map(|x| x.0)
+}
+
+/// The lowest altitude at which the points are connected (and each is free), or why
+/// there is none below the ceiling; and the cell window (col0, row0, col1, row1) around the
+/// points and the lowest ways between them.
+fn lowest_and_window(
+    grid: &ElevationGrid,
+    req: &PlanRequest,
+) -> Result<(f64, [usize; 4]), PlanError> {
     let pts = [req.start_m, req.direction_m, req.goal_m];
     let mut cells = [(0usize, 0usize); 3];
     for (k, p) in pts.iter().enumerate() {
@@ -495,7 +517,7 @@ fn lowest_connecting_alt(grid: &ElevationGrid, req: &PlanRequest) -> Result<f64,
             });
         }
     }
-    let b = bottlenecks_m(grid, cells[0], &cells[1..]);
+    let (b, bbox) = bottleneck_paths(grid, cells[0], &cells[1..]);
     let mut lowest = grid.raster.at(cells[0].0, cells[0].1) as f64 + req.clearance_m;
     for (k, bk) in b.iter().enumerate() {
         let which = WHICH[k + 1];
@@ -520,7 +542,49 @@ fn lowest_connecting_alt(grid: &ElevationGrid, req: &PlanRequest) -> Result<f64,
             Some(h) => lowest = lowest.max(h + req.clearance_m),
         }
     }
-    Ok(lowest)
+    Ok((lowest, bbox))
+}
+
+/// The part of the grid the mission is planned on: the window around the points and
+/// the lowest ways between them, widened by a quarter of its diagonal (and at least a
+/// few turn radii) so that the higher slices' shorter ways fit too. Planning on it
+/// costs a fraction of the whole DEM; the planner falls back to the whole DEM when the
+/// window gives no feasible route.
+fn crop_window(
+    grid: &ElevationGrid,
+    bbox: [usize; 4],
+    turn_radius_m: f64,
+) -> Option<ElevationGrid> {
+    let r = &grid.raster;
+    let (w, h) = (bbox[2] - bbox[0] + 1, bbox[3] - bbox[1] + 1);
+    let diag = ((w * w + h * h) as f64).sqrt();
+    let pad = (0.25 * diag)
+        .max(4.0 * turn_radius_m / grid.cell_m())
+        .max(20.0)
+        .ceil() as usize;
+    let c0 = bbox[0].saturating_sub(pad);
+    let r0 = bbox[1].saturating_sub(pad);
+    let c1 = (bbox[2] + pad).min(r.width - 1);
+    let r1 = (bbox[3] + pad).min(r.height - 1);
+    let (cw, ch) = (c1 - c0 + 1, r1 - r0 + 1);
+    if cw * ch * 10 > r.width * r.height * 8 {
+        return None; // hardly smaller: plan on the whole grid
+    }
+    let mut z = Vec::with_capacity(cw * ch);
+    for row in r0..=r1 {
+        z.extend_from_slice(&r.heights_m[row * r.width + c0..=row * r.width + c1]);
+    }
+    Some(ElevationGrid {
+        raster: crate::terrain::grid::Raster {
+            x0: r.x0 + c0 as f64 * r.dx,
+            y0: r.y0 - r0 as f64 * r.dy,
+            dx: r.dx,
+            dy: r.dy,
+            width: cw,
+            height: ch,
+            heights_m: z,
+        },
+    })
 }
 
 /// The candidates of one slice: (graph length, skeleton polyline S, D, pixels..., G).
@@ -546,7 +610,10 @@ fn slice_candidates(
     // Half a cell more than the margin: the bilinear ground within half a cell of a
     // blocked cell can already reach its height.
     let r = (req.lateral_margin_m / mask.cell_m() + 0.5).ceil() as usize;
-    let keep: Vec<(usize, usize)> = pts.iter().filter_map(|p| mask.cell_of(p[0], p[1])).collect();
+    let keep: Vec<(usize, usize)> = pts
+        .iter()
+        .filter_map(|p| mask.cell_of(p[0], p[1]))
+        .collect();
     mask.dilate_blocked(r, &keep);
     times.free_s = t.elapsed().as_secs_f64();
 
@@ -605,8 +672,18 @@ pub fn plan_route_with_progress(
 ) -> Result<RouteLocal, PlanError> {
     check_request(grid, req)?;
     let t = Instant::now();
-    let lowest = lowest_connecting_alt(grid, req)?;
+    let (lowest, bbox) = lowest_and_window(grid, req)?;
+    let window = crop_window(grid, bbox, req.turn_radius_m);
     let slices_s = t.elapsed().as_secs_f64();
+    let plan_slices = |slices: &[f64]| -> Result<RouteLocal, PlanError> {
+        if let Some(w) = &window {
+            let r = plan_slices(w, req, slices, progress);
+            if matches!(&r, Ok(r) if r.feasible) {
+                return r;
+            }
+        }
+        plan_slices(grid, req, slices, progress)
+    };
     let floor = req.floor_amsl_m;
     let auto: Vec<f64> = slice_altitudes_m(lowest, req.ceiling_amsl_m)
         .into_iter()
@@ -630,7 +707,7 @@ pub fn plan_route_with_progress(
         None => None,
     };
     let attempt = match first {
-        Some(pref) => match plan_slices(grid, req, &pref, progress) {
+        Some(pref) => match plan_slices(&pref) {
             Ok(r) if r.feasible => Ok(r),
             _ => {
                 notes.push(format!(
@@ -638,10 +715,10 @@ pub fn plan_route_with_progress(
                      planned at the chosen slices instead",
                     pref[0]
                 ));
-                plan_slices(grid, req, &auto, progress)
+                plan_slices(&auto)
             }
         },
-        None => plan_slices(grid, req, &auto, progress),
+        None => plan_slices(&auto),
     };
     let mut route = attempt?;
     route.times.slices_s = slices_s;
@@ -696,7 +773,8 @@ fn plan_slices(
     let disturb_xy = 3.0 * cell;
     let disturb_z = (3.0 * cell).min(0.25 * (req.ceiling_amsl_m - req.floor_amsl_m));
     let order = Some(req.order.unwrap_or(DEFAULT_ORDER));
-    let problem_at = |h_s: f64| CurveProblem {
+    let fine_step = 0.5 * grid.raster.dx.min(grid.raster.dy);
+    let problem_at = |h_s: f64, sample_step_m: f64| CurveProblem {
         grid,
         head: [
             [req.start_m[0], req.start_m[1], h_s],
@@ -706,7 +784,7 @@ fn plan_slices(
         order,
         fillet_m: Some(rho),
         cost,
-        sample_step_m: 0.5 * grid.raster.dx.min(grid.raster.dy),
+        sample_step_m,
         lo: [x0, y0, req.floor_amsl_m],
         hi: [x1, y1, req.ceiling_amsl_m],
         disturb_m: [disturb_xy, disturb_xy, disturb_z],
@@ -757,19 +835,7 @@ fn plan_slices(
                 let mut verts = pull(grid, line, 1, &limits);
                 fix_departure(grid, &mut verts, rho, &limits);
                 fit_fillets(grid, &mut verts, 1, rho, &limits);
-                if std::env::var("PROBE").is_ok() {
-                    for k in 1..verts.len() - 1 {
-                        let (a, b, c) = (verts[k - 1], verts[k], verts[k + 1]);
-                        let u = [b[0] - a[0], b[1] - a[1]];
-                        let w = [c[0] - b[0], c[1] - b[1]];
-                        let cos = (u[0] * w[0] + u[1] * w[1]) / (u[0].hypot(u[1]) * w[0].hypot(w[1]));
-                        let th = cos.clamp(-1.0, 1.0).acos().to_degrees();
-                        if th > 60.0 {
-                            eprintln!("slice {:.0} cand {ci} vertex {k}/{} theta {th:.0} legs {:.0} {:.0} at {:?}", s.alt_m, verts.len(), u[0].hypot(u[1]), w[0].hypot(w[1]), b);
-                        }
-                    }
-                }
-                let problem = problem_at(s.alt_m);
+                let problem = problem_at(s.alt_m, fine_step);
                 let movable: Vec<f64> = verts[2..verts.len() - 1]
                     .iter()
                     .flat_map(|p| p.iter().copied())
@@ -790,7 +856,10 @@ fn plan_slices(
         // Different skeleton paths often shortcut to the same polyline.
         let mut i = 0;
         while i < out.len() {
-            if out[..i].iter().any(|o| o.1 == out[i].1 && o.0.skeleton_alt_amsl_m == out[i].0.skeleton_alt_amsl_m) {
+            if out[..i]
+                .iter()
+                .any(|o| o.1 == out[i].1 && o.0.skeleton_alt_amsl_m == out[i].0.skeleton_alt_amsl_m)
+            {
                 out.remove(i);
             } else {
                 i += 1;
@@ -847,7 +916,9 @@ fn plan_slices(
                 req.seed ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
             );
             let alt = c.map_or(base_alt, |c| scored[c].0.skeleton_alt_amsl_m);
-            let problem = problem_at(alt);
+            // The swarm scores its particles on samples a cell apart (half the work);
+            // the winner is checked again at half a cell below.
+            let problem = problem_at(alt, 2.0 * fine_step);
             let init = match (req.init, c) {
                 (Init::Skeleton, Some(c)) => {
                     pso::swarm_near(&scored[c].1, req.particles, problem.disturb_m, &mut rng)
@@ -875,11 +946,25 @@ fn plan_slices(
             best = i;
         }
     }
-    let (from_candidate, alt, win) = results.into_iter().nth(best).expect("optimize_best >= 1");
-    let problem = problem_at(alt);
-    let curve = problem.curve(&win.best);
-    let samples_m = curve.sample(problem.sample_step_m);
-    let cost = evaluate(grid, &samples_m, &problem.cost);
+    let (mut from_candidate, mut alt, win) =
+        results.into_iter().nth(best).expect("optimize_best >= 1");
+    let mut problem = problem_at(alt, fine_step);
+    let mut curve = problem.curve(&win.best);
+    let mut samples_m = curve.sample(problem.sample_step_m);
+    let mut cost = evaluate(grid, &samples_m, &problem.cost);
+    let mut convergence = win.convergence;
+    if !cost.feasible {
+        // The safe initial curve is the fallback: the cheapest feasible candidate.
+        if let Some(&c) = order_idx.iter().find(|&&c| scored[c].0.cost.feasible) {
+            alt = scored[c].0.skeleton_alt_amsl_m;
+            problem = problem_at(alt, fine_step);
+            curve = problem.curve(&scored[c].1);
+            samples_m = curve.sample(problem.sample_step_m);
+            cost = evaluate(grid, &samples_m, &problem.cost);
+            from_candidate = Some(c);
+            convergence = vec![cost.fitness];
+        }
+    }
     Ok(RouteLocal {
         control_points_m: curve.control_points.clone(),
         order: curve.order,
@@ -889,7 +974,7 @@ fn plan_slices(
         feasible: cost.feasible,
         candidates: scored.into_iter().map(|c| c.0).collect(),
         from_candidate,
-        convergence: win.convergence,
+        convergence,
         seed: req.seed,
         skeleton_alt_amsl_m: alt,
         notes: Vec::new(),
@@ -1065,7 +1150,10 @@ mod tests {
         }
         let coarse = FreeMask::from_grid(&g, 600.0, 100.0, 8);
         let labels = free_components(&coarse);
-        let (a, b) = (coarse.cell_of(3_000.0, 2_000.0).unwrap(), coarse.cell_of(17_000.0, 10_000.0).unwrap());
+        let (a, b) = (
+            coarse.cell_of(3_000.0, 2_000.0).unwrap(),
+            coarse.cell_of(17_000.0, 10_000.0).unwrap(),
+        );
         assert_ne!(
             labels[a.1 * coarse.width + a.0],
             labels[b.1 * coarse.width + b.0],

@@ -186,7 +186,10 @@ pub fn fit_fillets(
         };
         let last = v.len() - 1;
         // Leg k runs from v[k] to v[k + 1].
-        if k >= 1 && k + 2 <= last && k > fixed && cross[k] * cross[k + 1] > 0.0
+        if k >= 1
+            && k + 2 <= last
+            && k > fixed
+            && cross[k] * cross[k + 1] > 0.0
             && let Some(x) = meet(v[k - 1], v[k], v[k + 1], v[k + 2])
             && in_sight(grid, v[k - 1], x, l)
             && in_sight(grid, x, v[k + 2], l)
@@ -242,7 +245,11 @@ pub fn fix_departure(grid: &ElevationGrid, v: &mut Vec<[f64; 3]>, rho_m: f64, l:
     // Try the quarter turns towards the next vertex's side first, then the other way;
     // at D (or one radius on), then further along the ray where the valley may be
     // wider; with a leg of 2.2 radii, then 1.8 (the fillets then shrink a little).
-    let toward = if h[0] * w[1] - h[1] * w[0] >= 0.0 { 1.0 } else { -1.0 };
+    let toward = if h[0] * w[1] - h[1] * w[0] >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    };
     for reach in [sd.max(1.1 * rho_m), 2.0 * sd, 3.0 * sd] {
         for gap in [2.2, 1.8] {
             for side in [toward, -toward] {
@@ -414,7 +421,10 @@ pub fn fillet_polygon(v: &[[f64; 3]], rho_m: f64) -> Vec<[f64; 3]> {
             }
         }
         for &p in pts {
-            if out.last().is_none_or(|q| hlen(*q, p) > 1e-6 || (q[2] - p[2]).abs() > 1e-6) {
+            if out
+                .last()
+                .is_none_or(|q| hlen(*q, p) > 1e-6 || (q[2] - p[2]).abs() > 1e-6)
+            {
                 out.push(p);
             }
         }
@@ -434,7 +444,11 @@ mod tests {
         // centre is at (1700, 300); the curve between the tangent points (1700, 0) and
         // (2000, 300) stays within a few metres of radius 300 about it, and nowhere
         // turns tighter than about 300 m.
-        let v = [[0.0, 0.0, 500.0], [2000.0, 0.0, 500.0], [2000.0, 2000.0, 500.0]];
+        let v = [
+            [0.0, 0.0, 500.0],
+            [2000.0, 0.0, 500.0],
+            [2000.0, 2000.0, 500.0],
+        ];
         let cps = fillet_polygon(&v, 300.0);
         // S, two points on the leg, the arc (tangent points and 5 between), two on the
         // leg, G.
@@ -471,7 +485,11 @@ mod tests {
         // Each needs 300 m of the 200 m leg: both shrink to 0.95 * 200 / 600 of it,
         // 95 m, so the first arc starts 95 m before the corner.
         let t1 = cps.iter().position(|p| p[0] > 900.0).unwrap();
-        assert!((cps[t1][0] - 905.0).abs() < 1e-9 && cps[t1][1] == 0.0, "{:?}", cps[t1]);
+        assert!(
+            (cps[t1][0] - 905.0).abs() < 1e-9 && cps[t1][1] == 0.0,
+            "{:?}",
+            cps[t1]
+        );
     }
 
     #[test]

@@ -17,7 +17,11 @@ use crate::terrain::ElevationGrid;
 /// Order-preserving key of a finite f32 (for the heap).
 fn key(h: f32) -> u32 {
     let b = h.to_bits();
-    if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 }
+    if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
 }
 
 /// For each target (col, row), the lowest terrain height `b` such that the target is
@@ -29,14 +33,34 @@ pub fn bottlenecks_m(
     start: (usize, usize),
     targets: &[(usize, usize)],
 ) -> Vec<Option<f64>> {
+    bottleneck_paths(grid, start, targets).0
+}
+
+/// [`bottlenecks_m`], and the bounding box (col0, row0, col1, row1, inclusive) of the
+/// ways the flood found to the targets it reached (with the start and the targets).
+pub fn bottleneck_paths(
+    grid: &ElevationGrid,
+    start: (usize, usize),
+    targets: &[(usize, usize)],
+) -> (Vec<Option<f64>>, [usize; 4]) {
     let r = &grid.raster;
     let (w, h) = (r.width, r.height);
     let idx = |c: usize, rr: usize| rr * w + c;
     let mut out: Vec<Option<f64>> = vec![None; targets.len()];
     let s = idx(start.0, start.1);
-    if r.heights_m[s].is_nan() {
-        return out;
+    let mut bbox = [start.0, start.1, start.0, start.1];
+    for &(c, rr) in targets {
+        bbox = [
+            bbox[0].min(c),
+            bbox[1].min(rr),
+            bbox[2].max(c),
+            bbox[3].max(rr),
+        ];
     }
+    if r.heights_m[s].is_nan() {
+        return (out, bbox);
+    }
+    let mut parent = vec![u32::MAX; w * h];
     let mut want: Vec<usize> = targets.iter().map(|&(c, rr)| idx(c, rr)).collect();
     let mut left = want.len();
     let mut seen = vec![false; w * h];
@@ -68,6 +92,7 @@ pub fn bottlenecks_m(
                     continue;
                 }
                 seen[j] = true;
+                parent[j] = i as u32;
                 let hj = r.heights_m[j];
                 if !hj.is_nan() {
                     heap.push(Reverse((key(hj), j)));
@@ -75,7 +100,23 @@ pub fn bottlenecks_m(
             }
         }
     }
-    out
+    for (k, &(c, rr)) in targets.iter().enumerate() {
+        if out[k].is_none() {
+            continue;
+        }
+        let mut i = idx(c, rr);
+        while i != s {
+            let (cc, cr) = (i % w, i / w);
+            bbox = [
+                bbox[0].min(cc),
+                bbox[1].min(cr),
+                bbox[2].max(cc),
+                bbox[3].max(cr),
+            ];
+            i = parent[i] as usize;
+        }
+    }
+    (out, bbox)
 }
 
 /// Slices above the lowest connecting altitude, up to the ceiling.
@@ -83,15 +124,15 @@ pub const SLICES: usize = 4;
 
 /// The skeleton altitudes to try, lowest first: `lowest` (the lowest altitude at which
 /// the mission's points are connected) raised by a small margin, so that the passage is
-/// more than a cell wide, then evenly up to just below the ceiling (a route at the
-/// ceiling itself would leave the waypoint step no room to climb for clearance).
+/// more than a cell wide, then evenly up to 15 % of the band below the ceiling (a route
+/// at the ceiling itself would leave the waypoint step no room to climb for clearance).
 pub fn slice_altitudes_m(lowest_m: f64, ceiling_m: f64) -> Vec<f64> {
     let band = ceiling_m - lowest_m;
     if band <= 0.0 {
         return vec![lowest_m.min(ceiling_m)];
     }
     let lo = lowest_m + 0.1 * band;
-    let hi = ceiling_m - 0.05 * band;
+    let hi = ceiling_m - 0.15 * band;
     (0..SLICES)
         .map(|i| lo + (hi - lo) * i as f64 / (SLICES - 1) as f64)
         .collect()
@@ -130,7 +171,7 @@ mod tests {
         let s = slice_altitudes_m(1000.0, 2000.0);
         assert_eq!(s.len(), SLICES);
         assert!((s[0] - 1100.0).abs() < 1e-9);
-        assert!((s[SLICES - 1] - 1950.0).abs() < 1e-9);
+        assert!((s[SLICES - 1] - 1850.0).abs() < 1e-9);
         assert_eq!(slice_altitudes_m(2000.0, 2000.0), vec![2000.0]);
     }
 }
