@@ -875,6 +875,57 @@ mod tests {
     }
 
     #[test]
+    fn reduction_drops_spurs_and_keeps_the_two_ways_round() {
+        // A ring with a spur hanging off its top and a tail to the east; S on the
+        // west of the ring, G at the tail's end. The spur cannot be on any simple
+        // path S -> G: it goes; both ways round the ring stay, as distinct paths.
+        let m = mask_from(&[
+            "....#......",
+            "....#......",
+            "..#####....",
+            ".#.....#...",
+            ".#.....####",
+            ".#.....#...",
+            "..#####....",
+            "...........",
+        ]);
+        let skel = m.cells.clone();
+        let lab = free_components(&m);
+        let west = m.centre_m(1, 4);
+        let east = m.centre_m(10, 4);
+        let pts = [[west.0, west.1], [west.0, west.1], [east.0, east.1]];
+        let px = project_points(&m, &skel, &lab, &pts).unwrap();
+        let full = SkeletonGraph::build(&m, &skel, &px);
+        let red = full.reduced();
+        assert!(red.segments.len() < full.segments.len());
+        // No end node other than G' keeps a segment.
+        for (i, n) in red.nodes.iter().enumerate() {
+            let deg = red.segments.iter().filter(|s| s.a == i || s.b == i).count();
+            if n.kind == NodeKind::End && !red.defined.contains(&i) {
+                assert_eq!(deg, 0, "spur end {i} kept");
+            }
+        }
+        let a = full.candidate_paths(10);
+        let b = red.candidate_paths(10);
+        assert_eq!(b.len(), 2, "{b:?}");
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x.0 - y.0).abs() < 1e-9);
+        }
+        // The pixels of a reduced path run from S' to G' without gaps (8-adjacent or
+        // within one junction).
+        let px_path = red.path_pixels(&b[0].1);
+        assert_eq!(px_path[0], px[0]);
+        assert_eq!(*px_path.last().unwrap(), px[2]);
+        for w in px_path.windows(2) {
+            let d = (w[0].0 as isize - w[1].0 as isize)
+                .abs()
+                .max((w[0].1 as isize - w[1].1 as isize).abs());
+            assert!(d <= 2, "{w:?}");
+        }
+    }
+
+    #[test]
     fn projection_errors_name_the_point() {
         let m = mask_from(&["##..##", "##..##"]);
         let skel = vec![1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0];

@@ -442,8 +442,11 @@ mod tests {
     fn a_right_angle_becomes_an_arc_of_the_radius() {
         // An L: 0,0 -> 2000,0 -> 2000,2000 at 500 m; fillet radius 300 m. The arc's
         // centre is at (1700, 300); the curve between the tangent points (1700, 0) and
-        // (2000, 300) stays within a few metres of radius 300 about it, and nowhere
-        // turns tighter than about 300 m.
+        // (2000, 300) stays within a few metres of radius 300 about it. Where the arc
+        // starts, the tangent point on the leg (radius 300) next to arc points on the
+        // larger circle gives a second difference of about 0.081 rho against a first
+        // of 0.262 rho (15° steps): the curve turns there at about 0.85 rho, which is
+        // why the planner rounds at 1.5 R to keep 1.1 R.
         let v = [
             [0.0, 0.0, 500.0],
             [2000.0, 0.0, 500.0],
@@ -459,9 +462,10 @@ mod tests {
         for w in s.windows(3) {
             kmax = kmax.max(menger_curvature(w[0], w[1], w[2]));
         }
-        assert!(1.0 / kmax > 0.9 * 300.0, "radius {}", 1.0 / kmax);
+        assert!(1.0 / kmax > 0.8 * 300.0, "radius {}", 1.0 / kmax);
+        assert!(1.0 / kmax < 0.95 * 300.0, "radius {}", 1.0 / kmax);
         for p in &s {
-            assert_eq!(p[2], 500.0);
+            assert!((p[2] - 500.0).abs() < 1e-9);
             if p[0] > 1750.0 && p[1] < 250.0 {
                 let r = (p[0] - 1700.0).hypot(p[1] - 300.0);
                 assert!((r - 300.0).abs() < 10.0, "{p:?} at {r}");
