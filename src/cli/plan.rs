@@ -124,7 +124,11 @@ fn summary(name: &str, out_dir: &Path, p: &PlannedMission, req: &MissionRequest)
         "  cost             J1 {:.4}  J2 {:.4}  J3 {:.4}  J_res {:.4}  J4 {:.4}  J5 {:.4}  J_cost {:.4}",
         cost.j1, cost.j2, cost.j3, cost.j_res, cost.j4, cost.j5, cost.j_cost
     );
-    for n in &r.notes {
+    println!(
+        "  skeleton slice   {:.0} m AMSL",
+        p.route_local.skeleton_alt_amsl_m
+    );
+    for n in p.route_local.notes.iter().chain(&r.notes) {
         println!("  note: {n}");
     }
 }

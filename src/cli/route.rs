@@ -36,8 +36,9 @@ pub fn run(a: RouteArgs) -> CliResult {
         .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", a.out.display())))?;
     let t = local.times;
     eprintln!(
-        "route: {} control points, order {}, {:.1} km, J_cost {:.4}, min {:.0} m above ground; \
+        "route: slice {:.0} m AMSL, {} control points, order {}, {:.1} km, J_cost {:.4}, min {:.0} m above ground; \
          {} candidates; free {:.3} s, thinning {:.3} s, graph {:.3} s, candidates {:.3} s, PSO {:.3} s",
+        local.skeleton_alt_amsl_m,
         local.control_points_m.len(),
         local.order,
         local.cost.length_m / 1000.0,
@@ -50,6 +51,9 @@ pub fn run(a: RouteArgs) -> CliResult {
         t.candidates_s,
         t.pso_s
     );
+    for n in &local.notes {
+        eprintln!("note: {n}");
+    }
     println!("{}", a.out.display());
     Ok(())
 }

@@ -183,9 +183,6 @@ impl MissionError {
 pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, MissionError> {
     r.validate()?;
     let pts = t.frame.to_local_many(&[r.start, r.direction, r.goal])?;
-    let skeleton_alt = r
-        .skeleton_alt_amsl_m
-        .ok_or(RequestError::Missing("skeleton_alt"))?;
     let floor = match r.floor_amsl_m {
         Some(f) => f,
         None => {
@@ -195,14 +192,15 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
                 .min_max_m()
                 .ok_or(RequestError::Missing("known height in the DEM"))?
                 .0;
-            (lo + r.clearance_m).min(skeleton_alt)
+            let f = lo + r.clearance_m;
+            r.skeleton_alt_amsl_m.map_or(f, |h| f.min(h))
         }
     };
     let mut req = PlanRequest::new(
         [pts[0].0, pts[0].1],
         [pts[1].0, pts[1].1],
         [pts[2].0, pts[2].1],
-        skeleton_alt,
+        r.skeleton_alt_amsl_m,
         r.clearance_m,
         r.ceiling_amsl_m,
         floor,
@@ -210,6 +208,12 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
         r.aircraft.turn_radius_m.max(1.0),
     );
     req.lateral_margin_m = r.lateral_margin_m + t.grid.cell_m();
+    // The curve keeps the aircraft's slope limits, as the waypoint step does; in the
+    // terrain frame neither limits the AMSL slope (the aircraft climbs with the ground).
+    if r.frame != AltFrame::Terrain {
+        req.max_climb_deg = Some(r.aircraft.max_climb_deg);
+        req.max_descent_deg = Some(r.aircraft.max_descent_deg);
+    }
     r.planner.apply(&mut req);
     Ok(req)
 }
@@ -225,8 +229,7 @@ pub fn plan_route_on(
         crate::plan::plan_route_with_progress(&t.grid, &req, progress).map_err(|e| match &e {
             PlanError::OutsideDem { which, .. }
             | PlanError::InsideTerrain { which, .. }
-            | PlanError::NotConnected { which, .. }
-            | PlanError::NoSkeleton { which, .. } => MissionError::Point {
+            | PlanError::NotConnected { which, .. } => MissionError::Point {
                 which: *which,
                 point: match which {
                     Which::Start => r.start,
@@ -235,10 +238,8 @@ pub fn plan_route_on(
                 },
                 source: e,
             },
-            PlanError::NoFeasibleRoute {
-                hit_x_m, hit_y_m, ..
-            } => MissionError::Plan {
-                at: t.wgs84(*hit_x_m, *hit_y_m),
+            PlanError::NoFeasibleRoute { x_m, y_m, .. } => MissionError::Plan {
+                at: t.wgs84(*x_m, *y_m),
                 source: e,
             },
             _ => MissionError::Plan {
