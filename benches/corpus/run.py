@@ -96,6 +96,7 @@ def main() -> None:
     ap.add_argument("--build", action="store_true", help="cargo build --release first")
     ap.add_argument("--no-methods", action="store_true")
     ap.add_argument("--no-auto", action="store_true", help="skip the runs without skeleton_alt")
+    ap.add_argument("--auto-only", action="store_true", help="only the runs without skeleton_alt")
     ap.add_argument("--skeleton-frac", type=float, default=0.0,
                     help="raise skeleton_alt this share of the way to the ceiling (diagnostic)")
     ap.add_argument("--ompl", type=Path, default=HERE / "ompl_results.json")
@@ -132,6 +133,8 @@ def main() -> None:
             variants = [("skeleton_alt", with_skel), ("auto", no_skel)]
             if args.no_auto:
                 variants = variants[:1]
+            if args.auto_only:
+                variants = variants[1:]
             for variant, path in variants:
                 for seed in args.seeds:
                     out = tmp / f"{variant}-{seed}"
