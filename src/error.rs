@@ -18,11 +18,25 @@ pub enum Exit {
     NoSafePlan = 4,
     /// The MAVLink link or the vehicle failed.
     Link = 5,
+    /// An output could not be written: a file (disk full, no permission) or stdout
+    /// itself. A closed stdout (`| head -1`) is not this: it ends the run quietly, 0.
+    Output = 6,
 }
 
 impl Exit {
     pub fn code(self) -> i32 {
         self as i32
+    }
+}
+
+impl From<crate::pipeline::ErrorKind> for Exit {
+    fn from(k: crate::pipeline::ErrorKind) -> Exit {
+        use crate::pipeline::ErrorKind;
+        match k {
+            ErrorKind::BadInput => Exit::BadInput,
+            ErrorKind::NoSafePlan => Exit::NoSafePlan,
+            ErrorKind::Output => Exit::Output,
+        }
     }
 }
 
@@ -45,6 +59,18 @@ impl Failure {
             exit,
             error: anyhow::anyhow!("{message}"),
         }
+    }
+}
+
+impl Failure {
+    /// The reader of our stdout went away (`| head -1`, `| grep -q`): there is nobody
+    /// left to tell anything, and the reader got what it wanted, so the run ends
+    /// quietly with 0, as ripgrep does.
+    pub fn is_closed_stdout(&self) -> bool {
+        self.error.chain().any(|e| {
+            e.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        })
     }
 }
 

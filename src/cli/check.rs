@@ -106,7 +106,7 @@ pub fn run(a: CheckArgs) -> CliResult {
     let dem = Dem::open(&a.dem).or_exit(Exit::BadInput)?;
     if let Some(h) = &a.home {
         if mission.home.is_some() {
-            eprintln!("note: --home replaces the home position the file holds");
+            errln!("note: --home replaces the home position the file holds");
         }
         mission.home = Some(parse_home(h, &dem)?);
     }
@@ -138,12 +138,12 @@ pub fn run(a: CheckArgs) -> CliResult {
         e => Failure::new(Exit::BadInput, e),
     })?;
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&report).expect("plain data serializes")
-        );
+        )?;
     } else {
-        print_report(&a.mission.display().to_string(), &report);
+        print_report(&a.mission.display().to_string(), &report)?;
     }
     if report.ok() {
         Ok(())
@@ -163,13 +163,13 @@ pub fn run(a: CheckArgs) -> CliResult {
 }
 
 /// The human-readable report.
-pub fn print_report(name: &str, r: &MissionCheck) {
-    println!(
+pub fn print_report(name: &str, r: &MissionCheck) -> CliResult {
+    outln!(
         "{name}: {} (clearance {:.0} m, turn radius {:.0} m)",
         if r.ok() { "PASS" } else { "FAIL" },
         r.clearance_m,
         r.turn_radius_m
-    );
+    )?;
     for p in &r.parts {
         let c = p
             .min_clearance_m
@@ -180,18 +180,19 @@ pub fn print_report(name: &str, r: &MissionCheck) {
         } else {
             format!("{} item {} -> {}", p.kind, p.from_item, p.to_item)
         };
-        println!(
+        outln!(
             "  {:<4} {what:<24} min clearance {c}{at}",
             if p.ok { "ok" } else { "FAIL" }
-        );
+        )?;
     }
     if let (Some(c), Some(at)) = (r.min_clearance_m, r.min_clearance_at) {
-        println!("  lowest clearance {c:.1} m at {at}");
+        outln!("  lowest clearance {c:.1} m at {at}")?;
     }
     for p in &r.problems {
-        println!("  problem: {}", p.message);
+        outln!("  problem: {}", p.message)?;
     }
     for n in &r.notes {
-        println!("  note: {n}");
+        outln!("  note: {n}")?;
     }
+    Ok(())
 }

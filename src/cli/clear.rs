@@ -18,10 +18,10 @@ pub fn run(a: ClearArgs) -> CliResult {
         let mut link = link_args::connect(&opts, false).await?;
         link.clear().await.map_err(link_args::link_failure)?;
         link_args::note_other_vehicles(&link);
-        println!(
+        outln!(
             "cleared the mission on system {}",
             link.vehicle().peer.system
-        );
+        )?;
         Ok(())
     })
 }

@@ -31,8 +31,8 @@ pub fn run(a: ConvertArgs) -> CliResult {
         // Moves DO_JUMP targets too when the numbering changes.
         formats::set_firmware(&mut mission, f);
     }
-    formats::write_mission(&a.output, &mission).or_exit(Exit::BadInput)?;
-    eprintln!(
+    formats::write_mission(&a.output, &mission).map_err(super::write_failure)?;
+    errln!(
         "{}: {} items, home {}",
         a.output.display(),
         mission.items.len(),

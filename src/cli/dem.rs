@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::coords::Wgs84;
-use crate::error::{CliResult, Exit, OrExit};
+use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::terrain::Dem;
 
 #[derive(Debug, Subcommand)]
@@ -28,21 +28,40 @@ pub struct InfoArgs {
 #[derive(Debug, Args)]
 pub struct SampleArgs {
     pub file: PathBuf,
-    /// Points as LAT,LON in decimal degrees (negative values allowed; put options
-    /// such as --json before the points).
-    #[arg(required = true, allow_hyphen_values = true, value_name = "LAT,LON", value_parser = parse_point)]
-    pub points: Vec<Wgs84>,
+    /// Points as LAT,LON in decimal degrees (negative values allowed; --json may come
+    /// before or after them).
+    #[arg(required = true, allow_hyphen_values = true, value_name = "LAT,LON")]
+    pub points: Vec<String>,
     #[arg(long)]
     pub json: bool,
 }
 
-/// A point argument; a stray option among the points gets a hint, since the point
-/// list takes values starting with '-' (southern and western coordinates).
-fn parse_point(s: &str) -> Result<Wgs84, String> {
-    if s.starts_with("--") {
-        return Err(format!("'{s}' is an option: put options before the points"));
+/// The points, and whether `--json` was among them. The point list takes values that
+/// start with '-' (southern and western coordinates), so clap hands an option written
+/// after the points over as a point; it is picked out here. A bad point is bad input
+/// (exit 3), as a bad coordinate is everywhere else.
+fn points_and_json(a: &SampleArgs) -> CliResult<(Vec<Wgs84>, bool)> {
+    let mut json = a.json;
+    let mut points = Vec::with_capacity(a.points.len());
+    for s in &a.points {
+        if s == "--json" {
+            json = true;
+        } else if s.starts_with("--") {
+            return Err(Failure::msg(
+                Exit::Usage,
+                format!("'{s}' is not an option of dem sample (only --json)"),
+            ));
+        } else {
+            points.push(
+                s.parse::<Wgs84>()
+                    .map_err(|e| Failure::msg(Exit::BadInput, format!("point '{s}': {e}")))?,
+            );
+        }
     }
-    s.parse::<Wgs84>().map_err(|e| e.to_string())
+    if points.is_empty() {
+        return Err(Failure::msg(Exit::Usage, "give at least one LAT,LON point"));
+    }
+    Ok((points, json))
 }
 
 pub fn run(cmd: DemCommand) -> CliResult {
@@ -56,33 +75,33 @@ fn info(a: InfoArgs) -> CliResult {
     let dem = Dem::open(&a.file).or_exit(Exit::BadInput)?;
     let info = dem.info().or_exit(Exit::BadInput)?;
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&info).expect("plain data serializes")
-        );
+        )?;
         return Ok(());
     }
     let b = info.bounds_wgs84;
-    println!("file:        {}", a.file.display());
-    println!("driver:      {}", info.driver);
+    outln!("file:        {}", a.file.display())?;
+    outln!("driver:      {}", info.driver)?;
     match info.epsg {
-        Some(e) => println!("crs:         {} (EPSG:{e})", info.crs),
-        None => println!("crs:         {}", info.crs),
+        Some(e) => outln!("crs:         {} (EPSG:{e})", info.crs)?,
+        None => outln!("crs:         {}", info.crs)?,
     }
-    println!("size:        {} x {} pixels", info.width, info.height);
-    println!(
+    outln!("size:        {} x {} pixels", info.width, info.height)?;
+    outln!(
         "pixel size:  {:.2} x {:.2} m",
         info.pixel_size_m[0], info.pixel_size_m[1]
-    );
-    println!(
+    )?;
+    outln!(
         "bounds:      west {:.6}  south {:.6}  east {:.6}  north {:.6} (WGS84 degrees)",
         b.west, b.south, b.east, b.north
-    );
+    )?;
     match (info.elevation_min_m, info.elevation_max_m) {
-        (Some(lo), Some(hi)) => println!("elevation:   {lo} .. {hi} m AMSL"),
-        _ => println!("elevation:   no known pixel"),
+        (Some(lo), Some(hi)) => outln!("elevation:   {lo} .. {hi} m AMSL")?,
+        _ => outln!("elevation:   no known pixel")?,
     }
-    println!("nodata:      {:.2} %", info.nodata_fraction * 100.0);
+    outln!("nodata:      {:.2} %", info.nodata_fraction * 100.0)?;
     Ok(())
 }
 
@@ -94,13 +113,14 @@ struct Sampled {
 }
 
 fn sample(a: SampleArgs) -> CliResult {
+    let (points, json) = points_and_json(&a)?;
     let dem = Dem::open(&a.file).or_exit(Exit::BadInput)?;
-    let mut out = Vec::with_capacity(a.points.len());
-    for p in &a.points {
+    let mut out = Vec::with_capacity(points.len());
+    for p in &points {
         let h = dem.sample(*p).or_exit(Exit::BadInput)?;
         out.push((p, h));
     }
-    if a.json {
+    if json {
         let rows: Vec<Sampled> = out
             .iter()
             .map(|(p, h)| Sampled {
@@ -109,15 +129,15 @@ fn sample(a: SampleArgs) -> CliResult {
                 elevation_m: h.ok(),
             })
             .collect();
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&rows).expect("plain data serializes")
-        );
+        )?;
     } else {
         for (p, h) in out {
             match h {
-                Ok(v) => println!("{p}\t{v:.2} m"),
-                Err(why) => println!("{p}\t{why}"),
+                Ok(v) => outln!("{p}\t{v:.2} m")?,
+                Err(why) => outln!("{p}\t{why}")?,
             }
         }
     }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::link_args::{self, LinkArgs};
-use crate::error::{CliResult, Exit, OrExit};
+use crate::error::{CliResult, Exit};
 
 #[derive(Debug, Args)]
 pub struct DownloadArgs {
@@ -41,8 +41,8 @@ pub fn run(a: DownloadArgs) -> CliResult {
         }
         m
     })?;
-    crate::formats::write_mission(&a.out, &mission).or_exit(Exit::BadInput)?;
-    println!(
+    crate::formats::write_mission(&a.out, &mission).map_err(super::write_failure)?;
+    outln!(
         "downloaded {} items{} to {}",
         mission.items.len(),
         if mission.home.is_some() {
@@ -51,6 +51,6 @@ pub fn run(a: DownloadArgs) -> CliResult {
             ""
         },
         a.out.display()
-    );
+    )?;
     Ok(())
 }

@@ -111,7 +111,7 @@ pub async fn connect(opts: &LinkOptions, quiet: bool) -> CliResult<Link> {
     let link = Link::connect(opts).await.map_err(link_failure)?;
     let v = link.vehicle();
     if !quiet {
-        eprintln!(
+        errln!(
             "vehicle: system {} component {} on {}, {:?} (autopilot {}, MAV_TYPE {})",
             v.peer.system, v.peer.component, opts.address, v.firmware, v.autopilot, v.vehicle_type
         );
@@ -148,7 +148,7 @@ pub fn on_progress(pb: &Option<ProgressBar>) -> impl FnMut(usize, usize) + '_ {
 pub fn note_other_vehicles(link: &Link) {
     let others = link.other_vehicles();
     if !others.is_empty() {
-        eprintln!(
+        errln!(
             "note: other vehicles on this link: systems {others:?}; this used system {} \
              (choose with --target-system)",
             link.vehicle().peer.system

@@ -7,6 +7,9 @@ use clap::{Parser, Subcommand};
 
 use crate::error::{CliResult, Exit};
 
+#[macro_use]
+mod out;
+
 pub mod check;
 pub mod clear;
 pub mod convert;
@@ -22,11 +25,13 @@ pub mod upload;
 
 const EXIT_CODES: &str = "\
 Exit codes:
-  0  success
-  2  usage error (bad command line)
-  3  bad input data (DEM, mission file, coordinates)
-  4  no safe plan (the planner or the checker refuses the mission)
-  5  link or vehicle failure";
+  0  success (also when the reader of stdout closes it early, e.g. `| head -1`)
+  2  usage error: the command line does not parse, or a required key is missing
+  3  bad input: any bad value, coordinate, DEM, spec or mission file (the message
+     names the item and field); a point outside the DEM; a setting the vehicle cannot fly
+  4  no safe plan: the planner finds no route, or the checker refuses the mission
+  5  link or vehicle failure
+  6  an output could not be written (file or stdout): disk full, no permission";
 
 #[derive(Debug, Parser)]
 #[command(
@@ -75,11 +80,23 @@ pub enum Command {
     SimVehicle(sim_vehicle::SimVehicleArgs),
 }
 
+/// A mission file that could not be written: a disk or permission failure is an
+/// output failure (6); a mission the format cannot hold, or a bad extension, is bad
+/// input (3).
+pub(crate) fn write_failure(e: crate::formats::FormatError) -> crate::error::Failure {
+    let exit = match e {
+        crate::formats::FormatError::Io { .. } => Exit::Output,
+        _ => Exit::BadInput,
+    };
+    crate::error::Failure::new(exit, e)
+}
+
 /// Parse the command line, run it, print any error once, and return the exit code.
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
+            // `--help | head -1` must not panic either: print() returns the error.
             let _ = e.print();
             return if e.use_stderr() {
                 Exit::Usage.code()
@@ -91,7 +108,7 @@ pub fn main() -> i32 {
     match run(cli) {
         Ok(()) => 0,
         Err(f) => {
-            eprintln!("error: {:#}", f.error);
+            errln!("error: {:#}", f.error);
             f.exit.code()
         }
     }

@@ -12,7 +12,7 @@ use super::spec::{PlanOptions, job};
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::mission::Firmware;
 use crate::pipeline::{
-    ErrorKind, MissionError, MissionRequest, PlannedMission, Terrain, plan_mission,
+    MissionError, MissionRequest, PlannedMission, Terrain, plan_mission,
     write_mission_files,
 };
 
@@ -29,11 +29,7 @@ pub struct PlanCmdArgs {
 
 /// A library failure as the CLI reports it: exit 3 for bad input, 4 for no safe plan.
 pub fn failure(e: MissionError) -> Failure {
-    let exit = match e.kind() {
-        ErrorKind::BadInput => Exit::BadInput,
-        ErrorKind::NoSafePlan => Exit::NoSafePlan,
-    };
-    Failure::new(exit, e)
+    Failure::new(Exit::from(e.kind()), e)
 }
 
 /// The swarm's progress bar, drawn on a terminal only (indicatif hides it otherwise).
@@ -60,7 +56,7 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         Ok(p) => p,
         Err(MissionError::Unsafe(p)) if a.force => *p,
         Err(MissionError::Unsafe(p)) => {
-            super::check::print_report(name, &p.check);
+            super::check::print_report(name, &p.check)?;
             return Err(Failure::msg(
                 Exit::NoSafePlan,
                 format!(
@@ -72,10 +68,11 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         }
         Err(e) => return Err(failure(e)),
     };
-    write_mission_files(&planned, &job.out_dir, name).or_exit(Exit::BadInput)?;
-    summary(name, &job.out_dir, &planned, &job.request);
+    write_mission_files(&planned, &job.out_dir, name)
+        .map_err(|e| Failure::new(Exit::from(e.kind()), e))?;
+    summary(name, &job.out_dir, &planned, &job.request)?;
     if !planned.check.ok() {
-        eprintln!(
+        errln!(
             "WARNING: {name} FAILS the terrain check and was written only because of --force. \
              Do not fly it: {}",
             planned
@@ -88,10 +85,15 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
     Ok(())
 }
 
-fn summary(name: &str, out_dir: &Path, p: &PlannedMission, req: &MissionRequest) {
+fn summary(
+    name: &str,
+    out_dir: &Path,
+    p: &PlannedMission,
+    req: &MissionRequest,
+) -> CliResult {
     let (m, r, a, cost) = (&p.mission, &p.check, &req.aircraft, &p.route_local.cost);
     let nav = m.items.iter().filter(|i| i.is_positional()).count();
-    println!(
+    outln!(
         "{name}: {} mission for {} written to {}/",
         if r.ok() { "checked" } else { "UNSAFE" },
         match m.firmware {
@@ -99,32 +101,33 @@ fn summary(name: &str, out_dir: &Path, p: &PlannedMission, req: &MissionRequest)
             Firmware::ArduPilot => "ArduPilot",
         },
         out_dir.display()
-    );
-    println!(
+    )?;
+    outln!(
         "  route length     {:.2} km flown ({:.2} km curve)",
         r.flown_length_m / 1000.0,
         cost.length_m / 1000.0
-    );
-    println!(
+    )?;
+    outln!(
         "  flight time      {:.1} min at {:.1} m/s",
         r.flown_length_m / a.cruise_speed_m_s / 60.0,
         a.cruise_speed_m_s
-    );
-    println!("  items            {} ({nav} positional)", m.items.len());
+    )?;
+    outln!("  items            {} ({nav} positional)", m.items.len())?;
     if let (Some(c), Some(at)) = (r.min_clearance_m, r.min_clearance_at) {
-        println!(
+        outln!(
             "  min clearance    {c:.1} m (required {:.0} m) at {at}",
             r.clearance_m
-        );
+        )?;
     }
     if let Some(h) = r.max_alt_amsl_m {
-        println!("  highest altitude {h:.1} m AMSL");
+        outln!("  highest altitude {h:.1} m AMSL")?;
     }
-    println!(
+    outln!(
         "  cost             J1 {:.4}  J2 {:.4}  J3 {:.4}  J_res {:.4}  J4 {:.4}  J5 {:.4}  J_cost {:.4}",
         cost.j1, cost.j2, cost.j3, cost.j_res, cost.j4, cost.j5, cost.j_cost
-    );
+    )?;
     for n in &r.notes {
-        println!("  note: {n}");
+        outln!("  note: {n}")?;
     }
+    Ok(())
 }

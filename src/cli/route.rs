@@ -33,9 +33,9 @@ pub fn run(a: RouteArgs) -> CliResult {
     bar.finish_and_clear();
     let (local, route) = result.map_err(failure)?;
     crate::io_util::write_atomic(&a.out, route.to_json().as_bytes())
-        .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", a.out.display())))?;
+        .map_err(|e| Failure::msg(Exit::Output, format!("{}: {e}", a.out.display())))?;
     let t = local.times;
-    eprintln!(
+    errln!(
         "route: {} control points, order {}, {:.1} km, J_cost {:.4}, min {:.0} m above ground; \
          {} candidates; free {:.3} s, thinning {:.3} s, graph {:.3} s, candidates {:.3} s, PSO {:.3} s",
         local.control_points_m.len(),
@@ -50,6 +50,6 @@ pub fn run(a: RouteArgs) -> CliResult {
         t.candidates_s,
         t.pso_s
     );
-    println!("{}", a.out.display());
+    outln!("{}", a.out.display())?;
     Ok(())
 }

@@ -50,7 +50,7 @@ pub fn run(a: SkeletonArgs) -> CliResult {
     let (grid, frame) = dem.elevation_grid().or_exit(Exit::BadInput)?;
     let sk = skeletonize(&grid, a.alt, a.clearance, a.cell);
     std::fs::create_dir_all(&a.out_dir)
-        .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", a.out_dir.display())))?;
+        .map_err(|e| Failure::msg(Exit::Output, format!("{}: {e}", a.out_dir.display())))?;
     write_byte_tif(
         &a.out_dir.join("free.tif"),
         &sk.mask,
@@ -66,9 +66,9 @@ pub fn run(a: SkeletonArgs) -> CliResult {
     let graph = SkeletonGraph::build(&sk.mask, &sk.skeleton, &[]);
     let gj = graph_geojson(&graph, &sk.mask, &frame)?;
     crate::io_util::write_atomic(&a.out_dir.join("graph.geojson"), gj.as_bytes())
-        .map_err(|e| Failure::msg(Exit::BadInput, format!("graph.geojson: {e}")))?;
+        .map_err(|e| Failure::msg(Exit::Output, format!("graph.geojson: {e}")))?;
     let skel_px = sk.skeleton.iter().filter(|&&v| v == 1).count();
-    eprintln!(
+    errln!(
         "skeleton: {} x {} cells of {:.1} m, {} free, {} skeleton pixels, {} nodes, {} segments",
         sk.mask.width,
         sk.mask.height,
@@ -78,7 +78,7 @@ pub fn run(a: SkeletonArgs) -> CliResult {
         graph.nodes.len(),
         graph.segments.len()
     );
-    println!("{}", a.out_dir.display());
+    outln!("{}", a.out_dir.display())?;
     Ok(())
 }
 
@@ -86,7 +86,7 @@ pub fn run(a: SkeletonArgs) -> CliResult {
 /// the same directory and renamed, so a failure leaves no partial file.
 fn write_byte_tif(path: &Path, mask: &FreeMask, data: &[u8], frame: &LocalFrame) -> CliResult {
     let fail = |what: &str, e: &dyn std::fmt::Display| {
-        Failure::msg(Exit::BadInput, format!("{}: {what}: {e}", path.display()))
+        Failure::msg(Exit::Output, format!("{}: {what}: {e}", path.display()))
     };
     let dir = path.parent().unwrap_or(Path::new("."));
     let tmp = tempfile::Builder::new()
@@ -155,7 +155,7 @@ fn graph_geojson(
     frame: &LocalFrame,
 ) -> Result<String, Failure> {
     let fail =
-        |e: &dyn std::fmt::Display| Failure::msg(Exit::BadInput, format!("graph.geojson: {e}"));
+        |e: &dyn std::fmt::Display| Failure::msg(Exit::Output, format!("graph.geojson: {e}"));
     let mut features = Vec::new();
     let node_xy: Vec<(f64, f64)> = g.nodes.iter().map(|n| (n.pos_m[0], n.pos_m[1])).collect();
     let node_ll = frame.to_wgs84_many(&node_xy).map_err(|e| fail(&e))?;

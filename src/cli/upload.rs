@@ -29,7 +29,7 @@ pub fn run(a: UploadArgs) -> CliResult {
         let mut link = link_args::connect(&opts, a.json).await?;
         let v = link.vehicle();
         if mission.firmware != v.firmware {
-            eprintln!(
+            errln!(
                 "note: {} is planned for {:?} but the vehicle runs {:?}; numbering items for {:?}",
                 a.file.display(),
                 mission.firmware,
@@ -58,7 +58,7 @@ pub fn run(a: UploadArgs) -> CliResult {
                         "error": e.to_string(),
                         "vehicle_state": state_after_failed_upload(v.firmware),
                     });
-                    println!("{}", serde_json::to_string_pretty(&j).unwrap_or_default());
+                    outln!("{}", serde_json::to_string_pretty(&j).unwrap_or_default())?;
                 }
                 return Err(Failure::msg(
                     Exit::Link,
@@ -85,13 +85,13 @@ pub fn run(a: UploadArgs) -> CliResult {
                 "differences": report.verify.differences,
                 "normalized": report.verify.normalized,
             });
-            println!("{}", serde_json::to_string_pretty(&j).unwrap_or_default());
+            outln!("{}", serde_json::to_string_pretty(&j).unwrap_or_default())?;
         } else {
             for n in &report.verify.normalized {
-                println!(
+                outln!(
                     "normalized: item {} {}: {} -> {} ({})",
                     n.seq, n.field, n.sent, n.read_back, n.why
-                );
+                )?;
             }
             if verified {
                 let home = if v.firmware.home_is_item_zero() {
@@ -99,12 +99,12 @@ pub fn run(a: UploadArgs) -> CliResult {
                 } else {
                     ""
                 };
-                println!(
+                outln!(
                     "verified: {} items{home} on system {} ({:?}) read back as sent",
                     mission.items.len(),
                     v.peer.system,
                     v.firmware
-                );
+                )?;
             }
         }
         if !verified {

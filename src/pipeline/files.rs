@@ -45,6 +45,16 @@ pub enum WriteError {
     },
 }
 
+impl WriteError {
+    /// A bad name is the request's fault; a failed render or write is an output failure.
+    pub fn kind(&self) -> super::ErrorKind {
+        match self {
+            WriteError::BadName(_) => super::ErrorKind::BadInput,
+            WriteError::Render { .. } | WriteError::Io { .. } => super::ErrorKind::Output,
+        }
+    }
+}
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> WriteError + '_ {
     move |source| WriteError::Io {
         path: path.display().to_string(),

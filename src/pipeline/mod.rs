@@ -101,6 +101,8 @@ pub enum ErrorKind {
     BadInput,
     /// The input is fine but no safe mission was found (or the one found fails its check).
     NoSafePlan,
+    /// The result could not be written (disk full, no permission): not the input's fault.
+    Output,
 }
 
 /// Why the main job gave no mission to fly.
@@ -166,7 +168,11 @@ impl MissionError {
             | MissionError::Format(_) => ErrorKind::BadInput,
             MissionError::Point { source, .. } | MissionError::Plan { source, .. } => {
                 match source {
-                    PlanError::BadRequest(_) => ErrorKind::BadInput,
+                    // A point off the DEM is a mistake in the request, not a verdict
+                    // on the terrain.
+                    PlanError::BadRequest(_) | PlanError::OutsideDem { .. } => {
+                        ErrorKind::BadInput
+                    }
                     _ => ErrorKind::NoSafePlan,
                 }
             }
