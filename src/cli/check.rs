@@ -8,8 +8,11 @@ use crate::coords::Wgs84;
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::formats;
 use crate::mission::build::BuildError;
-use crate::mission::check::CheckLimits;
-use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission};
+use crate::mission::check::{CheckLimits, ProblemKind};
+use crate::mission::mission_check::{
+    MissionCheck, MissionCheckError, ProblemSummary, check_mission,
+};
+use crate::pipeline::MissionRequest;
 use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
 use crate::terrain::Dem;
 
@@ -52,6 +55,106 @@ pub struct CheckArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Fail the check (exit 4) when the home altitude is more than 100 m from the DEM's
+    /// height there, instead of warning.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+/// How far the home altitude may be from the DEM's height under it before the check
+/// warns (or, with `--strict`, fails): a home that far off puts every relative
+/// altitude, and so every clearance, off by as much. 100 m is well beyond the few
+/// metres between a DEM and a GNSS/barometric home, and below any real error.
+pub const HOME_DEM_TOLERANCE_M: f64 = 100.0;
+
+/// The check's numbers, held to the same ranges as `plan`'s (exit 3 otherwise).
+fn validate_limits(a: &CheckArgs) -> CliResult {
+    let max_d = MissionRequest::MAX_DISTANCE_M;
+    let (alt_lo, alt_hi) = MissionRequest::ALT_RANGE_AMSL_M;
+    let fixed_wing = a.vehicle == VehicleKind::FixedWing;
+    let mut rules: Vec<(&str, f64, &str, bool)> = vec![
+        (
+            "--clearance",
+            a.clearance,
+            "a distance of 0 to 10000 m",
+            (0.0..=max_d).contains(&a.clearance),
+        ),
+        (
+            "--lateral-margin",
+            a.lateral_margin,
+            "a distance of 0 to 10000 m",
+            (0.0..=max_d).contains(&a.lateral_margin),
+        ),
+    ];
+    if let Some(r) = a.turn_radius {
+        rules.push(if fixed_wing {
+            (
+                "--turn-radius",
+                r,
+                "a distance above 0 and at most 10000 m (a fixed wing cannot turn on the spot)",
+                r > 0.0 && r <= max_d,
+            )
+        } else {
+            (
+                "--turn-radius",
+                r,
+                "a distance of 0 to 10000 m",
+                (0.0..=max_d).contains(&r),
+            )
+        });
+    }
+    if let Some(c) = a.ceiling {
+        rules.push((
+            "--ceiling",
+            c,
+            "an altitude of -500 to 20000 m AMSL",
+            (alt_lo..=alt_hi).contains(&c),
+        ));
+    }
+    for (name, v) in [("--max-climb", a.max_climb), ("--max-descent", a.max_descent)] {
+        if let Some(v) = v {
+            rules.push((
+                name,
+                v,
+                "an angle above 0 and at most 89 degrees",
+                v > 0.0 && v <= 89.0,
+            ));
+        }
+    }
+    for (name, v, need, ok) in rules {
+        if !(v.is_finite() && ok) {
+            return Err(Failure::msg(
+                Exit::BadInput,
+                format!("{name} must be {need}, not {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The home altitude against the DEM's height there: `None` when within
+/// [`HOME_DEM_TOLERANCE_M`] (or the DEM has no height there), else what is wrong.
+fn home_off_terrain(home: &Home, dem: &Dem) -> CliResult<Option<(String, Wgs84)>> {
+    let at = Wgs84 {
+        lat_deg: home.lat_deg(),
+        lon_deg: home.lon_deg(),
+    };
+    let Ok(ground) = dem.sample(at).or_exit(Exit::BadInput)? else {
+        return Ok(None);
+    };
+    let off = home.alt_amsl_m - ground;
+    Ok((off.abs() > HOME_DEM_TOLERANCE_M).then(|| {
+        (
+            format!(
+                "the home altitude {:.1} m AMSL is {:.0} m {} the DEM's {ground:.1} m there \
+                 (more than {HOME_DEM_TOLERANCE_M:.0} m): every relative altitude is off by as much",
+                home.alt_amsl_m,
+                off.abs(),
+                if off > 0.0 { "above" } else { "below" },
+            ),
+            at,
+        )
+    }))
 }
 
 /// `--home LAT,LON[,ALT]`, the altitude from the DEM when not given.
@@ -59,7 +162,7 @@ fn parse_home(s: &str, dem: &Dem) -> Result<Home, Failure> {
     let parts: Vec<&str> = s.split(',').collect();
     let bad = || {
         Failure::msg(
-            Exit::Usage,
+            Exit::BadInput,
             format!("--home '{s}': write LAT,LON or LAT,LON,ALT_AMSL"),
         )
     };
@@ -67,13 +170,20 @@ fn parse_home(s: &str, dem: &Dem) -> Result<Home, Failure> {
         2 => (s.to_string(), None),
         3 => (
             format!("{},{}", parts[0], parts[1]),
-            Some(parts[2].trim().parse::<f64>().map_err(|_| bad())?),
+            Some(
+                parts[2]
+                    .trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|a| a.is_finite())
+                    .ok_or_else(bad)?,
+            ),
         ),
         _ => return Err(bad()),
     };
     let p: Wgs84 = ll
         .parse()
-        .map_err(|e| Failure::msg(Exit::Usage, format!("--home: {e}")))?;
+        .map_err(|e| Failure::msg(Exit::BadInput, format!("--home: {e}")))?;
     let alt = match alt {
         Some(a) => a,
         None => dem.sample(p).or_exit(Exit::BadInput)?.map_err(|e| {
@@ -87,17 +197,7 @@ fn parse_home(s: &str, dem: &Dem) -> Result<Home, Failure> {
 }
 
 pub fn run(a: CheckArgs) -> CliResult {
-    for (name, v) in [
-        ("--clearance", a.clearance),
-        ("--lateral-margin", a.lateral_margin),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(Failure::msg(
-                Exit::Usage,
-                format!("{name} must be a distance of 0 m or more, not {v}"),
-            ));
-        }
-    }
+    validate_limits(&a)?;
     let mut mission = match a.firmware {
         Some(f) => formats::read_mission_with(&a.mission, f),
         None => formats::read_mission(&a.mission),
@@ -123,7 +223,7 @@ pub fn run(a: CheckArgs) -> CliResult {
         max_descent_deg: a.max_descent,
         step_m: CheckLimits::step_for(&grid),
     };
-    let report = check_mission(
+    let mut report = check_mission(
         &mission,
         &grid,
         &frame,
@@ -137,6 +237,20 @@ pub fn run(a: CheckArgs) -> CliResult {
         }
         e => Failure::new(Exit::BadInput, e),
     })?;
+    if let Some(home) = &mission.home
+        && let Some((message, at)) = home_off_terrain(home, &dem)?
+    {
+        if a.strict {
+            report.problems.push(ProblemSummary {
+                kind: ProblemKind::HomeOffTerrain,
+                message,
+                at: Some(at),
+            });
+        } else {
+            errln!("warning: {message} (--strict makes this a failure)");
+            report.notes.push(format!("warning: {message}"));
+        }
+    }
     if a.json {
         outln!(
             "{}",

@@ -6,9 +6,10 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::error::{CliResult, Exit, OrExit};
+use crate::coords::Wgs84;
+use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::formats::{self, DEFAULT_FIRMWARE};
-use crate::mission::Firmware;
+use crate::mission::{Firmware, Home, Mission};
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
@@ -22,11 +23,36 @@ pub struct ConvertArgs {
     /// ardupilot).
     #[arg(long, value_enum)]
     pub firmware: Option<Firmware>,
+    /// Home position to give a mission without one (or to replace the input's):
+    /// LAT,LON,ALT with ALT in metres AMSL. A .waypoints file needs a home.
+    #[arg(long, allow_hyphen_values = true, value_name = "LAT,LON,ALT")]
+    pub home: Option<String>,
+}
+
+/// `--home LAT,LON,ALT`, checked as a file's home is.
+fn parse_home(s: &str) -> Result<Home, Failure> {
+    let bad = |why: String| Failure::msg(Exit::BadInput, format!("--home '{s}': {why}"));
+    let (ll, alt) = s
+        .rsplit_once(',')
+        .ok_or_else(|| bad("write LAT,LON,ALT_AMSL".into()))?;
+    let p: Wgs84 = ll.parse().map_err(|e| bad(format!("{e}")))?;
+    let alt: f64 = alt
+        .trim()
+        .parse()
+        .map_err(|_| bad(format!("altitude '{alt}' is not a number")))?;
+    let home = Home::new(p.lat_deg, p.lon_deg, alt);
+    let mut probe = Mission::new(Firmware::Px4, 0);
+    probe.home = Some(home);
+    formats::check_numbers(&probe).map_err(|e| bad(e.to_string()))?;
+    Ok(home)
 }
 
 pub fn run(a: ConvertArgs) -> CliResult {
     let mut mission = formats::read_mission_with(&a.input, a.firmware.unwrap_or(DEFAULT_FIRMWARE))
         .or_exit(Exit::BadInput)?;
+    if let Some(h) = &a.home {
+        mission.home = Some(parse_home(h)?);
+    }
     if let Some(f) = a.firmware {
         // Moves DO_JUMP targets too when the numbering changes.
         formats::set_firmware(&mut mission, f);

@@ -102,6 +102,15 @@ fn info(a: InfoArgs) -> CliResult {
         _ => outln!("elevation:   no known pixel")?,
     }
     outln!("nodata:      {:.2} %", info.nodata_fraction * 100.0)?;
+    let fill = info.undeclared_fill;
+    if let Some(v) = fill.example_m {
+        let (lo, hi) = crate::terrain::dem::ELEVATION_RANGE_M;
+        outln!(
+            "fill:        {} pixels held heights outside {lo} .. {hi} m (e.g. {v:e} m), an \
+             undeclared nodata value: counted as nodata (declare it with gdal_edit.py -a_nodata)",
+            fill.pixels
+        )?;
+    }
     Ok(())
 }
 

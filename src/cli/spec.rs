@@ -77,22 +77,23 @@ pub struct PlanOptions {
     /// Skeleton cell size, metres.
     #[arg(long, value_name = "M")]
     pub cell: Option<f64>,
-    /// B-spline order K.
+    /// B-spline order K, 2 to 20 [default: the number of control points].
     #[arg(long, value_name = "K")]
     pub order: Option<usize>,
-    /// Candidate paths (Yen's k) [default: 25].
+    /// Candidate paths (Yen's k), 1 to 1000 [default: 25].
     #[arg(long, value_name = "K")]
     pub candidates: Option<usize>,
-    /// Candidates PSO optimizes [default: 3].
+    /// Candidates PSO optimizes, 1 to 1000 [default: 3].
     #[arg(long, value_name = "N")]
     pub optimize_best: Option<usize>,
-    /// PSO particles [default: 10].
+    /// PSO particles, 1 to 1000 [default: 10]; particles x generations x optimize-best
+    /// at most 1000000.
     #[arg(long, value_name = "N")]
     pub particles: Option<usize>,
-    /// PSO generations [default: 30].
+    /// PSO generations, 1 to 10000 [default: 30].
     #[arg(long, value_name = "N")]
     pub generations: Option<usize>,
-    /// PSO disturbance probability [default: 0.1].
+    /// PSO disturbance probability, 0 to 1 [default: 0.1].
     #[arg(long, value_name = "Q")]
     pub q: Option<f64>,
     /// Random seed [default: 0].
@@ -125,13 +126,14 @@ pub struct PlanOptions {
     /// Takeoff altitude above the start, metres (at least the clearance).
     #[arg(long, value_name = "M")]
     pub takeoff_agl: Option<f64>,
-    /// Waypoint acceptance radius, metres.
+    /// Waypoint acceptance radius, 0 to 500 metres.
     #[arg(long, value_name = "M")]
     pub acceptance_radius: Option<f64>,
     /// What to do at the goal [default: loiter].
     #[arg(long, value_enum)]
     pub end: Option<EndAction>,
-    /// Loiter radius at the goal, metres.
+    /// Loiter radius at the goal, metres: at least the turn radius on a fixed wing,
+    /// never negative (the firmware reads that as counter-clockwise).
     #[arg(long, value_name = "M")]
     pub loiter_radius: Option<f64>,
     /// Ground within this distance either side of the track counts, metres [default: 30].

@@ -19,11 +19,25 @@ pub struct UploadArgs {
     /// Print the verification report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Upload a mission with no items (it empties the vehicle's mission, as
+    /// `mavplan clear` does); refused without this.
+    #[arg(long)]
+    pub allow_empty: bool,
 }
 
 pub fn run(a: UploadArgs) -> CliResult {
     let opts = a.link.options()?;
     let mission = crate::formats::read_mission(&a.file).or_exit(Exit::BadInput)?;
+    if mission.items.is_empty() && !a.allow_empty {
+        return Err(Failure::msg(
+            Exit::BadInput,
+            format!(
+                "{} has no mission items: uploading it would empty the vehicle's mission \
+                 (use `mavplan clear`, or --allow-empty if that is what you mean)",
+                a.file.display()
+            ),
+        ));
+    }
     let rt = link_args::runtime()?;
     rt.block_on(async {
         let mut link = link_args::connect(&opts, a.json).await?;

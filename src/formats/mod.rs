@@ -86,13 +86,17 @@ impl Format {
 
     /// Parse text of this format. `default_firmware` is used when the file does not
     /// say which autopilot it is for (.waypoints always; GeoJSON/KML not written by us).
+    /// Every number the mission holds is checked ([`check_numbers`]) whatever the
+    /// format, so no reader can hand a NaN or an overflowed altitude to the check.
     pub fn parse(self, text: &str, default_firmware: Firmware) -> Result<Mission, ContentError> {
-        match self {
+        let m = match self {
             Format::QgcPlan => plan::read_plan(text),
             Format::Waypoints => waypoints::read_waypoints(text, default_firmware),
             Format::GeoJson => geojson::read_geojson(text, default_firmware),
             Format::Kml => kml::read_kml(text, default_firmware),
-        }
+        }?;
+        check_numbers(&m)?;
+        Ok(m)
     }
 
     /// Render a mission as text of this format.
@@ -351,6 +355,65 @@ pub(crate) struct ItemFields {
     pub autocontinue: bool,
 }
 
+/// Largest altitude magnitude a global-frame item may have, metres: far above any
+/// aircraft this tool plans for, and far inside f32 (which MISSION_ITEM_INT carries),
+/// so an altitude of 1e308 or 3.5e38 is refused instead of becoming infinity.
+pub const MAX_ITEM_ALT_M: f64 = 100_000.0;
+
+/// Home altitudes a file may give, metres AMSL: a home is on (or near) the ground,
+/// and the ground lies between the Dead Sea shore and Everest's summit.
+pub const HOME_ALT_RANGE_AMSL_M: (f64, f64) = (-1_000.0, 10_000.0);
+
+/// The one number check every reader's result passes: the home altitude finite and on
+/// the Earth's surface; every item's altitude finite and within [`MAX_ITEM_ALT_M`] in a
+/// global frame (not infinite elsewhere, where NaN may mean "unused"); no parameter
+/// infinite (NaN is MAVLink's "unused / keep current"). Items are counted from 0, as
+/// `mavplan check` counts them.
+pub fn check_numbers(m: &Mission) -> Result<(), ContentError> {
+    if let Some(h) = &m.home {
+        let (lo, hi) = HOME_ALT_RANGE_AMSL_M;
+        if !(h.alt_amsl_m.is_finite() && (lo..=hi).contains(&h.alt_amsl_m)) {
+            return Err(ContentError::new(
+                "home",
+                format!(
+                    "altitude {} must be a number from {lo} to {hi} m AMSL (a home is on the ground)",
+                    h.alt_amsl_m
+                ),
+            ));
+        }
+    }
+    for (i, it) in m.items.iter().enumerate() {
+        let place = || format!("item {i} (command {})", it.command);
+        let alt = it.alt_m as f64;
+        if is_global(it.frame) {
+            if !(alt.is_finite() && alt.abs() <= MAX_ITEM_ALT_M) {
+                return Err(ContentError::new(
+                    place(),
+                    format!(
+                        "altitude {alt} must be a number within {MAX_ITEM_ALT_M} m in a global frame"
+                    ),
+                ));
+            }
+        } else if alt.is_infinite() {
+            return Err(ContentError::new(
+                place(),
+                format!("param7 (z) {alt} is beyond the f32 range MAVLink carries"),
+            ));
+        }
+        if let Some(k) = it.params.iter().position(|p| p.is_infinite()) {
+            return Err(ContentError::new(
+                place(),
+                format!(
+                    "param{} {} is beyond the f32 range MAVLink carries",
+                    k + 1,
+                    it.params[k]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Which of an item's fields is wrong, so each reader can name its own place.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum BadField {
@@ -363,10 +426,22 @@ pub(crate) enum BadField {
 /// number and x/y a valid latitude/longitude.
 pub(crate) fn item_from_fields(f: ItemFields) -> Result<MissionItem, (BadField, String)> {
     let frame_model = model_frame(f.file_frame);
-    if is_global(frame_model) && !f.alt_m.is_finite() {
+    if is_global(frame_model) && !(f.alt_m.is_finite() && f.alt_m.abs() <= MAX_ITEM_ALT_M) {
         return Err((
             BadField::Altitude,
-            format!("altitude {} must be a number in a global frame", f.alt_m),
+            format!(
+                "altitude {} must be a number within {MAX_ITEM_ALT_M} m in a global frame",
+                f.alt_m
+            ),
+        ));
+    }
+    if f.alt_m.is_finite() && f.alt_m.abs() > f32::MAX as f64 {
+        return Err((
+            BadField::Altitude,
+            format!(
+                "param7 (z) {} is beyond the f32 range MAVLink carries",
+                f.alt_m
+            ),
         ));
     }
     let (lat_e7, lon_e7) =

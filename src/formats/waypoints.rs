@@ -25,6 +25,15 @@ pub const HEADER: &str = "QGC WPL 110";
 
 /// Render a mission as a QGC WPL 110 file (home on line 0, whatever the firmware).
 pub fn write_waypoints(mission: &Mission) -> Result<String, ContentError> {
+    // Line 0 is the home; writing 0, 0, 0 for a mission without one (a PX4 download,
+    // a .plan without plannedHomePosition) would put home in the Gulf of Guinea.
+    if mission.home.is_none() {
+        return Err(ContentError::new(
+            "home",
+            "the mission has no home, and a .waypoints file carries one on line 0 \
+             (convert --home LAT,LON,ALT_AMSL gives it one)",
+        ));
+    }
     // The file is ArduPilot's numbering; take it from the model, not by hand.
     let mut as_ardupilot = mission.clone();
     super::set_firmware(&mut as_ardupilot, Firmware::ArduPilot);

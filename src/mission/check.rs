@@ -50,6 +50,9 @@ pub enum ProblemKind {
     AboveCeiling,
     /// An altitude along the path is not a finite number (NaN or infinite input).
     NonFiniteAltitude,
+    /// The home altitude is far from the DEM's height there, so every relative
+    /// altitude is off by as much (`mavplan check --strict`).
+    HomeOffTerrain,
 }
 
 /// One failed requirement, with where it happens (local metres).

@@ -107,38 +107,57 @@ impl MissionRequest {
         }
     }
 
-    /// Every number finite and in its range, and a frame the firmware flies.
+    /// Lowest and highest altitude AMSL a request may name (ceiling, skeleton altitude,
+    /// floor): below the Dead Sea shore and above any small UAV's ceiling is a typo.
+    pub const ALT_RANGE_AMSL_M: (f64, f64) = (-500.0, 20_000.0);
+    /// Largest distance setting (clearance, margins, radii, take-off height), metres.
+    pub const MAX_DISTANCE_M: f64 = 10_000.0;
+    /// Largest waypoint acceptance radius: beyond a few hundred metres the autopilot
+    /// counts a waypoint reached long before it, so the legs the check sees are not
+    /// the ones flown.
+    pub const MAX_ACCEPTANCE_RADIUS_M: f64 = 500.0;
+    pub const MAX_CRUISE_SPEED_M_S: f64 = 150.0;
+    /// Planner sizes: beyond these the work runs for hours or the memory runs out.
+    pub const MAX_CANDIDATES: usize = 1_000;
+    pub const MAX_PARTICLES: usize = 1_000;
+    pub const MAX_GENERATIONS: usize = 10_000;
+    pub const MAX_ORDER: usize = 20;
+    /// Fitness evaluations of the swarm in all (particles x generations x candidates
+    /// optimized); the defaults use 900.
+    pub const MAX_SWARM_EVALUATIONS: usize = 1_000_000;
+
+    /// Every number finite and in its range, the radii ones the vehicle can fly, the
+    /// planner's sizes within their limits, and a frame the firmware flies.
     pub fn validate(&self) -> Result<(), RequestError> {
         let a = &self.aircraft;
-        let at_least_zero = "a finite number of 0 or more";
-        let above_zero = "a finite number above 0";
+        let (alt_lo, alt_hi) = Self::ALT_RANGE_AMSL_M;
+        let max_d = Self::MAX_DISTANCE_M;
+        let distance = "a distance of 0 to 10000 m";
+        let above_zero = "a distance above 0 and at most 10000 m";
         let angle = "an angle above 0 and at most 89 degrees";
-        let finite = "a finite number";
+        let altitude = "an altitude of -500 to 20000 m AMSL";
+        let dist = |v: f64| (0.0..=max_d).contains(&v);
+        let alt = |v: f64| (alt_lo..=alt_hi).contains(&v);
         let mut rules: Vec<(&'static str, f64, &'static str, bool)> = vec![
-            (
-                "clearance",
-                self.clearance_m,
-                at_least_zero,
-                self.clearance_m >= 0.0,
-            ),
-            ("ceiling", self.ceiling_amsl_m, finite, true),
+            ("clearance", self.clearance_m, distance, dist(self.clearance_m)),
+            ("ceiling", self.ceiling_amsl_m, altitude, alt(self.ceiling_amsl_m)),
             (
                 "lateral_margin",
                 self.lateral_margin_m,
-                at_least_zero,
-                self.lateral_margin_m >= 0.0,
+                distance,
+                dist(self.lateral_margin_m),
             ),
             (
                 "max_deviation",
                 self.max_deviation_m,
-                at_least_zero,
-                self.max_deviation_m >= 0.0,
+                distance,
+                dist(self.max_deviation_m),
             ),
             (
                 "cruise_speed",
                 a.cruise_speed_m_s,
-                above_zero,
-                a.cruise_speed_m_s > 0.0,
+                "a speed above 0 and at most 150 m/s",
+                a.cruise_speed_m_s > 0.0 && a.cruise_speed_m_s <= Self::MAX_CRUISE_SPEED_M_S,
             ),
             (
                 "max_climb",
@@ -152,17 +171,12 @@ impl MissionRequest {
                 angle,
                 a.max_descent_deg > 0.0 && a.max_descent_deg <= 89.0,
             ),
-            (
-                "takeoff_agl",
-                a.takeoff_agl_m,
-                at_least_zero,
-                a.takeoff_agl_m >= 0.0,
-            ),
+            ("takeoff_agl", a.takeoff_agl_m, distance, dist(a.takeoff_agl_m)),
             (
                 "acceptance_radius",
                 a.acceptance_radius_m,
-                at_least_zero,
-                a.acceptance_radius_m >= 0.0,
+                "a distance of 0 to 500 m",
+                (0.0..=Self::MAX_ACCEPTANCE_RADIUS_M).contains(&a.acceptance_radius_m),
             ),
         ];
         // A fixed wing cannot turn on the spot; a multirotor may (radius 0).
@@ -170,25 +184,40 @@ impl MissionRequest {
             VehicleKind::FixedWing => (
                 "turn_radius",
                 a.turn_radius_m,
-                above_zero,
-                a.turn_radius_m > 0.0,
+                "a distance above 0 and at most 10000 m (a fixed wing cannot turn on the spot)",
+                a.turn_radius_m > 0.0 && a.turn_radius_m <= max_d,
             ),
             VehicleKind::Multirotor => (
                 "turn_radius",
                 a.turn_radius_m,
-                at_least_zero,
-                a.turn_radius_m >= 0.0,
+                distance,
+                dist(a.turn_radius_m),
             ),
         });
         for (key, v, need, ok) in [
-            ("skeleton_alt", self.skeleton_alt_amsl_m, finite, true),
-            ("floor", self.floor_amsl_m, finite, true),
-            ("loiter_radius", self.loiter_radius_m, finite, true),
+            (
+                "skeleton_alt",
+                self.skeleton_alt_amsl_m,
+                altitude,
+                self.skeleton_alt_amsl_m.is_none_or(alt),
+            ),
+            (
+                "floor",
+                self.floor_amsl_m,
+                altitude,
+                self.floor_amsl_m.is_none_or(alt),
+            ),
             (
                 "cell",
                 self.planner.cell_m,
                 above_zero,
-                self.planner.cell_m.is_none_or(|c| c > 0.0),
+                self.planner.cell_m.is_none_or(|c| c > 0.0 && c <= max_d),
+            ),
+            (
+                "q",
+                self.planner.q,
+                "a probability of 0 to 1",
+                self.planner.q.is_none_or(|q| (0.0..=1.0).contains(&q)),
             ),
         ] {
             if let Some(v) = v {
@@ -200,8 +229,79 @@ impl MissionRequest {
                 return Err(RequestError::Invalid { key, value, need });
             }
         }
+        self.validate_loiter()?;
+        self.validate_sizes()?;
         if self.frame == AltFrame::Terrain && self.firmware == Firmware::Px4 {
             return Err(RequestError::TerrainFrameOnPx4);
+        }
+        Ok(())
+    }
+
+    /// The loiter circle the mission writes is the one the vehicle flies: a fixed wing
+    /// cannot circle tighter than its turn radius (the firmware would fly a wider
+    /// circle than the one checked), and a negative radius is the firmware's way of
+    /// saying counter-clockwise, which mavplan does not write.
+    fn validate_loiter(&self) -> Result<(), RequestError> {
+        let Some(r) = self.loiter_radius_m else {
+            return Ok(());
+        };
+        let a = &self.aircraft;
+        let need = if !r.is_finite() || r > Self::MAX_DISTANCE_M {
+            Some("a distance of at most 10000 m")
+        } else if r < 0.0 {
+            Some(
+                "0 or more (a negative radius means a counter-clockwise circle to                  PX4 and ArduPilot; mavplan writes clockwise circles)",
+            )
+        } else if a.kind == VehicleKind::FixedWing && r < a.turn_radius_m {
+            return Err(RequestError::LoiterTighterThanTurn {
+                loiter_radius_m: r,
+                turn_radius_m: a.turn_radius_m,
+            });
+        } else {
+            None
+        };
+        match need {
+            Some(need) => Err(RequestError::Invalid {
+                key: "loiter_radius",
+                value: r,
+                need,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// The planner's sizes, each within its stated limit, and their product (the
+    /// swarm's work) too.
+    fn validate_sizes(&self) -> Result<(), RequestError> {
+        let p = &self.planner;
+        let sizes = [
+            ("candidates", p.candidates, 1, Self::MAX_CANDIDATES),
+            ("optimize_best", p.optimize_best, 1, Self::MAX_CANDIDATES),
+            ("particles", p.particles, 1, Self::MAX_PARTICLES),
+            ("generations", p.generations, 1, Self::MAX_GENERATIONS),
+            ("order", p.order, 2, Self::MAX_ORDER),
+        ];
+        for (key, v, min, max) in sizes {
+            if let Some(v) = v
+                && !(min..=max).contains(&v)
+            {
+                return Err(RequestError::TooLarge {
+                    key,
+                    value: v,
+                    min,
+                    max,
+                });
+            }
+        }
+        let defaults = PlanRequest::new([0.0; 2], [0.0; 2], [0.0; 2], 0.0, 0.0, 0.0, 0.0, 1.0);
+        let work = p.particles.unwrap_or(defaults.particles)
+            * p.generations.unwrap_or(defaults.generations)
+            * p.optimize_best.unwrap_or(defaults.optimize_best);
+        if work > Self::MAX_SWARM_EVALUATIONS {
+            return Err(RequestError::TooMuchWork {
+                evaluations: work,
+                max: Self::MAX_SWARM_EVALUATIONS,
+            });
         }
         Ok(())
     }
@@ -223,4 +323,25 @@ pub enum RequestError {
          MAV_MISSION_UNSUPPORTED_FRAME): use the relative or AMSL frame, or ArduPilot"
     )]
     TerrainFrameOnPx4,
+    #[error(
+        "loiter_radius {loiter_radius_m} m is tighter than the turn radius {turn_radius_m} m: \
+         a fixed wing flies a circle at least that wide, so the circle checked would not be the \
+         one flown; give loiter_radius >= {turn_radius_m} m"
+    )]
+    LoiterTighterThanTurn {
+        loiter_radius_m: f64,
+        turn_radius_m: f64,
+    },
+    #[error("{key} must be {min} to {max}, not {value}")]
+    TooLarge {
+        key: &'static str,
+        value: usize,
+        min: usize,
+        max: usize,
+    },
+    #[error(
+        "particles x generations x optimize_best = {evaluations} fitness evaluations, more \
+         than the {max} allowed (hours of work): lower one of them"
+    )]
+    TooMuchWork { evaluations: usize, max: usize },
 }

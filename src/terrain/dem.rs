@@ -23,7 +23,29 @@ pub struct Dem {
     pub geographic: bool,
     /// Metres per CRS linear unit (1 for metres; unused when geographic).
     pub linear_unit_m: f64,
+    /// Pixels whose height lies outside [`ELEVATION_RANGE_M`] and that the file does
+    /// not declare nodata (an undeclared fill value such as -3.4e38): taken as voids.
+    pub undeclared_fill: UndeclaredFill,
     xf: Wgs84Transform,
+}
+
+/// Heights a DEM pixel may have, metres AMSL: below the Dead Sea shore (-430 m) and
+/// above Everest (8849 m) no ground lies, so a height outside is a fill value the file
+/// did not declare, and is treated as a void.
+pub const ELEVATION_RANGE_M: (f64, f64) = (-500.0, 9_000.0);
+
+/// Most pixels a DEM may have. Loading reads them as f64 and keeps them as f32, and a
+/// geographic DEM is warped once more, about 20 bytes a pixel in all: 100 million
+/// pixels (10 000 x 10 000) is 2 GB, the most this tool asks of a shared machine.
+pub const MAX_DEM_PIXELS: usize = 100_000_000;
+
+/// Undeclared fill values found while loading.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct UndeclaredFill {
+    /// How many pixels were out of [`ELEVATION_RANGE_M`] and became voids.
+    pub pixels: usize,
+    /// One of those heights, to name the fill value.
+    pub example_m: Option<f64>,
 }
 
 /// What `mavplan dem info` reports.
@@ -39,6 +61,8 @@ pub struct DemInfo {
     pub elevation_min_m: Option<f64>,
     pub elevation_max_m: Option<f64>,
     pub nodata_fraction: f64,
+    /// Pixels that held heights no ground has (undeclared fill values), now voids.
+    pub undeclared_fill: UndeclaredFill,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -155,10 +179,33 @@ impl Dem {
         let nodata = band.no_data_value();
         let is_f32 = band.band_type() == gdal::raster::GdalDataType::Float32;
         let (width, height) = ds.raster_size();
+        let pixels = width.saturating_mul(height);
+        if pixels > MAX_DEM_PIXELS {
+            return Err(TerrainError::Refused {
+                path: p,
+                reason: format!(
+                    "it has {width} x {height} = {pixels} pixels (about {} MB to load), more than \
+                     the {MAX_DEM_PIXELS} this tool loads: crop it to the mission area \
+                     (gdal_translate -projwin WEST NORTH EAST SOUTH) or coarsen it \
+                     (gdalwarp -tr XRES YRES)",
+                    pixels.saturating_mul(20) / 1_000_000
+                ),
+            });
+        }
+        if geographic {
+            check_geographic_extent(&gt, width, height).map_err(|reason| {
+                TerrainError::Refused {
+                    path: p.clone(),
+                    reason,
+                }
+            })?;
+        }
         let raw = band
             .read_band_as::<f64>()
             .map_err(TerrainError::gdal("reading band 1"))?;
         let (_, raw) = raw.into_shape_and_vec();
+        let (lo_m, hi_m) = ELEVATION_RANGE_M;
+        let mut undeclared_fill = UndeclaredFill::default();
         let heights_m: Vec<f32> = raw
             .into_iter()
             .map(|v| {
@@ -170,10 +217,15 @@ impl Dem {
                     None => false,
                 };
                 if is_nodata || !v.is_finite() {
-                    f32::NAN
-                } else {
-                    (v * scale + offset) as f32
+                    return f32::NAN;
                 }
+                let h = v * scale + offset;
+                if !(lo_m..=hi_m).contains(&h) {
+                    undeclared_fill.pixels += 1;
+                    undeclared_fill.example_m.get_or_insert(h);
+                    return f32::NAN;
+                }
+                h as f32
             })
             .collect();
         let raster = Raster::from_geotransform(&gt, width, height, heights_m);
@@ -185,6 +237,7 @@ impl Dem {
             raster,
             geographic,
             linear_unit_m,
+            undeclared_fill,
             xf,
         })
     }
@@ -296,6 +349,7 @@ impl Dem {
             elevation_min_m: mm.map(|m| m.0),
             elevation_max_m: mm.map(|m| m.1),
             nodata_fraction: self.raster.nodata_fraction(),
+            undeclared_fill: self.undeclared_fill,
         })
     }
 
@@ -404,6 +458,27 @@ impl Dem {
         }
         Ok(Raster::from_geotransform(&gt, width, height, heights_m))
     }
+}
+
+/// A geographic DEM's corners are latitudes and longitudes: they must lie on the
+/// Earth (a pixel of slack for tiles whose edges are half a pixel past a whole degree).
+fn check_geographic_extent(gt: &[f64; 6], width: usize, height: usize) -> Result<(), String> {
+    let (west, north) = (gt[0], gt[3]);
+    let east = west + width as f64 * gt[1];
+    let south = north + height as f64 * gt[5];
+    let (sx, sy) = (gt[1].abs(), gt[5].abs());
+    if !(south >= -90.0 - sy && north <= 90.0 + sy) {
+        return Err(format!(
+            "its latitudes run from {south} to {north} degrees, beyond the poles (is the \
+             georeference in degrees? gdalinfo shows it)"
+        ));
+    }
+    if !(west >= -180.0 - sx && east <= 360.0 + sx && east - west <= 360.0 + sx) {
+        return Err(format!(
+            "its longitudes run from {west} to {east} degrees, more than once around the Earth"
+        ));
+    }
+    Ok(())
 }
 
 fn write_band(
