@@ -67,10 +67,13 @@ impl Failure {
     /// left to tell anything, and the reader got what it wanted, so the run ends
     /// quietly with 0, as ripgrep does.
     pub fn is_closed_stdout(&self) -> bool {
-        self.error.chain().any(|e| {
-            e.downcast_ref::<std::io::Error>()
-                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-        })
+        let broken = |io: &std::io::Error| io.kind() == std::io::ErrorKind::BrokenPipe;
+        // anyhow reaches through its own context wrappers; the chain, through others.
+        self.error.downcast_ref::<std::io::Error>().is_some_and(broken)
+            || self
+                .error
+                .chain()
+                .any(|e| e.downcast_ref::<std::io::Error>().is_some_and(broken))
     }
 }
 

@@ -65,11 +65,18 @@ fn mission(dir: &Path, name: &str, pts: &[(f64, f64, f64)]) -> std::path::PathBu
 }
 
 fn check(file: &Path, dem: &Path, radius: &str) -> (i32, String, String) {
+    // A fixed wing cannot fly a radius of 0: that is a multirotor stopping to turn.
+    let vehicle = if radius == "0" {
+        "multirotor"
+    } else {
+        "fixed-wing"
+    };
     let out = Command::new(env!("CARGO_BIN_EXE_mavplan"))
         .arg("check")
         .arg(file)
         .arg("--dem")
         .arg(dem)
+        .args(["--vehicle", vehicle])
         .args([
             "--clearance",
             "100",
@@ -179,6 +186,8 @@ fn a_mission_without_home_needs_home_for_relative_altitudes() {
         .args([
             "--clearance",
             "100",
+            "--vehicle",
+            "multirotor",
             "--turn-radius",
             "0",
             "--lateral-margin",

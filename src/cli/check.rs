@@ -125,7 +125,7 @@ fn validate_limits(a: &CheckArgs) -> CliResult {
         if !(v.is_finite() && ok) {
             return Err(Failure::msg(
                 Exit::BadInput,
-                format!("{name} must be {need}, not {v}"),
+                format!("{name} must be {need}, not {}", crate::formats::show_num(v)),
             ));
         }
     }

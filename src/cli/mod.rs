@@ -107,11 +107,26 @@ pub fn main() -> i32 {
     };
     match run(cli) {
         Ok(()) => 0,
+        Err(f) if f.is_closed_stdout() => 0,
         Err(f) => {
-            errln!("error: {:#}", f.error);
+            errln!("error: {}", message(&f.error));
             f.exit.code()
         }
     }
+}
+
+/// The error and its causes, each said once: several library errors put their cause
+/// in their own message and also hand it on as the source.
+fn message(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
 }
 
 pub fn run(cli: Cli) -> CliResult {

@@ -355,6 +355,16 @@ pub(crate) struct ItemFields {
     pub autocontinue: bool,
 }
 
+/// A number as a message shows it: plainly when short, in exponent form when it would
+/// run to hundreds of digits (1e308).
+pub fn show_num(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-6..1e15).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// Largest altitude magnitude a global-frame item may have, metres: far above any
 /// aircraft this tool plans for, and far inside f32 (which MISSION_ITEM_INT carries),
 /// so an altitude of 1e308 or 3.5e38 is refused instead of becoming infinity.
@@ -377,7 +387,7 @@ pub fn check_numbers(m: &Mission) -> Result<(), ContentError> {
                 "home",
                 format!(
                     "altitude {} must be a number from {lo} to {hi} m AMSL (a home is on the ground)",
-                    h.alt_amsl_m
+                    show_num(h.alt_amsl_m)
                 ),
             ));
         }
@@ -390,7 +400,8 @@ pub fn check_numbers(m: &Mission) -> Result<(), ContentError> {
                 return Err(ContentError::new(
                     place(),
                     format!(
-                        "altitude {alt} must be a number within {MAX_ITEM_ALT_M} m in a global frame"
+                        "altitude {} must be a number within {MAX_ITEM_ALT_M} m in a global frame",
+                        show_num(alt)
                     ),
                 ));
             }
@@ -431,7 +442,7 @@ pub(crate) fn item_from_fields(f: ItemFields) -> Result<MissionItem, (BadField, 
             BadField::Altitude,
             format!(
                 "altitude {} must be a number within {MAX_ITEM_ALT_M} m in a global frame",
-                f.alt_m
+                show_num(f.alt_m)
             ),
         ));
     }
@@ -440,7 +451,7 @@ pub(crate) fn item_from_fields(f: ItemFields) -> Result<MissionItem, (BadField, 
             BadField::Altitude,
             format!(
                 "param7 (z) {} is beyond the f32 range MAVLink carries",
-                f.alt_m
+                show_num(f.alt_m)
             ),
         ));
     }

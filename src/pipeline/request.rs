@@ -250,7 +250,8 @@ impl MissionRequest {
             Some("a distance of at most 10000 m")
         } else if r < 0.0 {
             Some(
-                "0 or more (a negative radius means a counter-clockwise circle to                  PX4 and ArduPilot; mavplan writes clockwise circles)",
+                "0 or more (a negative radius means a counter-clockwise circle to \
+                 PX4 and ArduPilot; mavplan writes clockwise circles)",
             )
         } else if a.kind == VehicleKind::FixedWing && r < a.turn_radius_m {
             return Err(RequestError::LoiterTighterThanTurn {
@@ -312,7 +313,7 @@ impl MissionRequest {
 pub enum RequestError {
     #[error("{0} is required")]
     Missing(&'static str),
-    #[error("{key} must be {need}, not {value}")]
+    #[error("{key} must be {need}, not {}", crate::formats::show_num(*.value))]
     Invalid {
         key: &'static str,
         value: f64,
