@@ -294,7 +294,7 @@ impl MissionRequest {
                 });
             }
         }
-        let defaults = PlanRequest::new([0.0; 2], [0.0; 2], [0.0; 2], 0.0, 0.0, 0.0, 0.0, 1.0);
+        let defaults = PlanRequest::new([0.0; 2], [0.0; 2], [0.0; 2], None, 0.0, 0.0, 0.0, 1.0);
         let work = p.particles.unwrap_or(defaults.particles)
             * p.generations.unwrap_or(defaults.generations)
             * p.optimize_best.unwrap_or(defaults.optimize_best);
