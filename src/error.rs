@@ -69,7 +69,9 @@ impl Failure {
     pub fn is_closed_stdout(&self) -> bool {
         let broken = |io: &std::io::Error| io.kind() == std::io::ErrorKind::BrokenPipe;
         // anyhow reaches through its own context wrappers; the chain, through others.
-        self.error.downcast_ref::<std::io::Error>().is_some_and(broken)
+        self.error
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(broken)
             || self
                 .error
                 .chain()

@@ -96,12 +96,13 @@ fn bad_dems_are_refused_with_exit_3() {
 }
 
 #[test]
-fn bad_coordinates_are_usage_errors() {
+fn bad_coordinates_are_bad_input() {
     let dem = Path::new(env!("CARGO_MANIFEST_DIR")).join("dem/mt_rainier_srtm3_epsg4326.tif");
     let d = dem.to_str().unwrap();
     for bad in ["95,0", "46.8", "north,west", "46.8,-200"] {
+        // Bad input (3) as a bad coordinate is in every command (README, exit codes).
         let (code, _, stderr) = mavplan(&["dem", "sample", d, bad]);
-        assert_eq!(code, 2, "{bad}: {stderr}");
+        assert_eq!(code, 3, "{bad}: {stderr}");
     }
     // A point outside the DEM is reported as such, not as a height of 0.
     let (code, stdout, _) = mavplan(&["dem", "sample", "--json", d, "10,10"]);

@@ -311,6 +311,8 @@ fn missing_file_and_unknown_extension_are_errors() {
 fn failed_write_leaves_no_file() {
     let dir = tempfile::tempdir().unwrap();
     let mut m = Mission::new(Firmware::Px4, 2);
+    // A home, so that .waypoints refuses the altitude and not the missing home.
+    m.home = Some(Home::new(47.0, 8.0, 400.0));
     m.items.push(MissionItem {
         alt_m: f32::NAN,
         ..MissionItem::nav(
@@ -428,6 +430,11 @@ proptest! {
 
     #[test]
     fn waypoints_round_trip_preserves_every_item(m in arb_mission()) {
+        // Line 0 is the home: a mission without one is refused, never given 0, 0, 0.
+        if m.home.is_none() {
+            prop_assert!(waypoints::write_waypoints(&m).is_err());
+            return Ok(());
+        }
         let text = waypoints::write_waypoints(&m).unwrap();
         let back = waypoints::read_waypoints(&text, m.firmware).unwrap();
         assert_items(&back.items, &m.items);

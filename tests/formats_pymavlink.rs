@@ -114,8 +114,11 @@ fn pymavlink_loads_what_we_write() {
         check(&m, dir.path(), &format!("{name}.waypoints"));
     }
 
-    // A PX4 mission without home: line 0 is a 0, 0 placeholder.
+    // A PX4 mission (its items numbered from 0, so DO_JUMP targets move). Without a
+    // home it is refused: line 0 would be a home of 0, 0, 0 (issue #12).
     let mut px4 = Mission::new(Firmware::Px4, mav_type::FIXED_WING);
+    assert!(formats::write_mission(&dir.path().join("none.waypoints"), &px4).is_err());
+    px4.home = Some(Home::new(46.85, -121.76, 500.0));
     px4.items.push(MissionItem::nav(
         cmd::NAV_TAKEOFF,
         46.85,

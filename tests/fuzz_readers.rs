@@ -49,7 +49,8 @@ fn base(firmware: Firmware) -> Mission {
     m.home = Some(Home::new(46.9, -121.8, PLAIN_M));
     let rel = |c, lat, lon, alt| MissionItem::nav(c, lat, lon, alt, AltFrame::Relative, [0.0; 4]);
     m.items.push(rel(cmd::NAV_TAKEOFF, 46.9, -121.8, 200.0));
-    m.items.push(rel(cmd::NAV_WAYPOINT, 46.905, -121.795, 200.0));
+    m.items
+        .push(rel(cmd::NAV_WAYPOINT, 46.905, -121.795, 200.0));
     m.items.push(MissionItem::nav(
         cmd::NAV_WAYPOINT,
         46.91,
@@ -58,14 +59,33 @@ fn base(firmware: Firmware) -> Mission {
         AltFrame::Amsl,
         [0.0; 4],
     ));
-    m.items.push(rel(cmd::NAV_WAYPOINT, 46.905, -121.785, 220.0));
-    m.items.push(rel(cmd::NAV_LOITER_UNLIM, 46.9, -121.79, 200.0));
+    m.items
+        .push(rel(cmd::NAV_WAYPOINT, 46.905, -121.785, 220.0));
+    m.items
+        .push(rel(cmd::NAV_LOITER_UNLIM, 46.9, -121.79, 200.0));
     m
 }
 
 const HOSTILE: &[&str] = &[
-    "NaN", "nan", "inf", "-inf", "Infinity", "1e308", "-1e308", "3.5e38", "-3.5e38", "1e39",
-    "4e-320", "0", "-0", "-1", "99999999999", "1e9", "null", "\"x\"", "",
+    "NaN",
+    "nan",
+    "inf",
+    "-inf",
+    "Infinity",
+    "1e308",
+    "-1e308",
+    "3.5e38",
+    "-3.5e38",
+    "1e39",
+    "4e-320",
+    "0",
+    "-0",
+    "-1",
+    "99999999999",
+    "1e9",
+    "null",
+    "\"x\"",
+    "",
 ];
 
 /// Where numbers start in `text`: byte offsets of a digit run (with sign and dot).
@@ -237,7 +257,10 @@ fn the_base_mission_passes_in_every_format() {
     m.items[1].alt_m = f32::INFINITY;
     for format in FORMATS {
         if let Ok(text) = format.render(&m) {
-            assert!(format.parse(&text, Firmware::ArduPilot).is_err(), "{format:?}");
+            assert!(
+                format.parse(&text, Firmware::ArduPilot).is_err(),
+                "{format:?}"
+            );
         }
     }
     let _ = formats::DEFAULT_FIRMWARE;

@@ -305,7 +305,8 @@ fn a_goal_outside_the_dem_is_refused() {
         ..RAINIER
     };
     let o = run_route(&m, &out, &[]);
-    assert_eq!(o.status.code(), Some(4));
+    // A point off the DEM is a mistake in the request: bad input (README, exit codes).
+    assert_eq!(o.status.code(), Some(3));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("goal") && err.contains("45.5") && err.contains("outside"),
@@ -318,9 +319,10 @@ fn a_goal_outside_the_dem_is_refused() {
 fn no_feasible_route_exits_4_with_j_res_and_position_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r.route.json");
-    // A 1000 km turn radius: no curve round the mountain can be that straight.
+    // A 10 km turn radius (the largest accepted): no curve round the mountain can be
+    // that straight.
     let m = Mission {
-        turn_radius_m: 1.0e6,
+        turn_radius_m: 1.0e4,
         ..RAINIER
     };
     let o = run_route(&m, &out, &["--generations", "3"]);

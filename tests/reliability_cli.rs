@@ -182,7 +182,10 @@ fn a_home_far_off_the_dem_is_a_warning_and_with_strict_a_failure() {
     let m = write(dir.path(), "high.waypoints", &waypoints("2000", "200"));
     let (code, out, err) = check(&m, &dem, &[]);
     assert_eq!(code, 0, "{out}{err}");
-    assert!(err.contains("warning") && err.contains("1500 m above"), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("1500 m above"),
+        "{err}"
+    );
     let (code, out, err) = check(&m, &dem, &["--strict"]);
     assert_eq!(code, 4, "{out}{err}");
     assert!(out.contains("FAIL"), "{out}");
@@ -217,12 +220,12 @@ fn check_settings_are_held_to_plans_ranges_with_exit_3() {
         assert_eq!(code, 3, "{bad:?}: {err}");
     }
     // A fixed wing cannot fly a turn radius of 0.
-    let (code, _, err) = run(bin()
-        .arg("check")
-        .arg(&m)
-        .arg("--dem")
-        .arg(&dem)
-        .args(["--clearance", "100", "--turn-radius", "0"]));
+    let (code, _, err) = run(bin().arg("check").arg(&m).arg("--dem").arg(&dem).args([
+        "--clearance",
+        "100",
+        "--turn-radius",
+        "0",
+    ]));
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("turn-radius"), "{err}");
 }
@@ -360,10 +363,12 @@ fn uploading_no_items_is_refused_without_allow_empty() {
         )
     });
     // Refused before any connection: nothing listens on this port.
-    let (code, _, err) = run(bin()
-        .arg("upload")
-        .arg(&empty)
-        .args(["--link", "udpout:127.0.0.1:9", "--timeout", "1"]));
+    let (code, _, err) = run(bin().arg("upload").arg(&empty).args([
+        "--link",
+        "udpout:127.0.0.1:9",
+        "--timeout",
+        "1",
+    ]));
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("--allow-empty"), "{err}");
 }
@@ -443,7 +448,10 @@ fn a_dem_too_large_to_hold_is_refused_before_loading() {
     drop(ds);
     let (code, _, err) = run(bin().args(["dem", "info"]).arg(&p));
     assert_eq!(code, 3, "{err}");
-    assert!(err.contains("144000000 pixels") && err.contains("-projwin"), "{err}");
+    assert!(
+        err.contains("144000000 pixels") && err.contains("-projwin"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -12,8 +12,8 @@ use crate::mission::check::{CheckLimits, ProblemKind};
 use crate::mission::mission_check::{
     MissionCheck, MissionCheckError, ProblemSummary, check_mission,
 };
-use crate::pipeline::MissionRequest;
 use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
+use crate::pipeline::MissionRequest;
 use crate::terrain::Dem;
 
 #[derive(Debug, Args)]
@@ -111,7 +111,10 @@ fn validate_limits(a: &CheckArgs) -> CliResult {
             (alt_lo..=alt_hi).contains(&c),
         ));
     }
-    for (name, v) in [("--max-climb", a.max_climb), ("--max-descent", a.max_descent)] {
+    for (name, v) in [
+        ("--max-climb", a.max_climb),
+        ("--max-descent", a.max_descent),
+    ] {
         if let Some(v) = v {
             rules.push((
                 name,

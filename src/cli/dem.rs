@@ -91,11 +91,15 @@ fn info(a: InfoArgs) -> CliResult {
     outln!("size:        {} x {} pixels", info.width, info.height)?;
     outln!(
         "pixel size:  {:.2} x {:.2} m",
-        info.pixel_size_m[0], info.pixel_size_m[1]
+        info.pixel_size_m[0],
+        info.pixel_size_m[1]
     )?;
     outln!(
         "bounds:      west {:.6}  south {:.6}  east {:.6}  north {:.6} (WGS84 degrees)",
-        b.west, b.south, b.east, b.north
+        b.west,
+        b.south,
+        b.east,
+        b.north
     )?;
     match (info.elevation_min_m, info.elevation_max_m) {
         (Some(lo), Some(hi)) => outln!("elevation:   {lo} .. {hi} m AMSL")?,

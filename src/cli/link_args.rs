@@ -113,7 +113,12 @@ pub async fn connect(opts: &LinkOptions, quiet: bool) -> CliResult<Link> {
     if !quiet {
         errln!(
             "vehicle: system {} component {} on {}, {:?} (autopilot {}, MAV_TYPE {})",
-            v.peer.system, v.peer.component, opts.address, v.firmware, v.autopilot, v.vehicle_type
+            v.peer.system,
+            v.peer.component,
+            opts.address,
+            v.firmware,
+            v.autopilot,
+            v.vehicle_type
         );
     }
     Ok(link)

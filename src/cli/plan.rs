@@ -12,8 +12,7 @@ use super::spec::{PlanOptions, job};
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::mission::Firmware;
 use crate::pipeline::{
-    MissionError, MissionRequest, PlannedMission, Terrain, plan_mission,
-    write_mission_files,
+    MissionError, MissionRequest, PlannedMission, Terrain, plan_mission, write_mission_files,
 };
 
 #[derive(Debug, Args)]
@@ -85,12 +84,7 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
     Ok(())
 }
 
-fn summary(
-    name: &str,
-    out_dir: &Path,
-    p: &PlannedMission,
-    req: &MissionRequest,
-) -> CliResult {
+fn summary(name: &str, out_dir: &Path, p: &PlannedMission, req: &MissionRequest) -> CliResult {
     let (m, r, a, cost) = (&p.mission, &p.check, &req.aircraft, &p.route_local.cost);
     let nav = m.items.iter().filter(|i| i.is_positional()).count();
     outln!(
@@ -124,7 +118,13 @@ fn summary(
     }
     outln!(
         "  cost             J1 {:.4}  J2 {:.4}  J3 {:.4}  J_res {:.4}  J4 {:.4}  J5 {:.4}  J_cost {:.4}",
-        cost.j1, cost.j2, cost.j3, cost.j_res, cost.j4, cost.j5, cost.j_cost
+        cost.j1,
+        cost.j2,
+        cost.j3,
+        cost.j_res,
+        cost.j4,
+        cost.j5,
+        cost.j_cost
     )?;
     for n in &r.notes {
         outln!("  note: {n}")?;

@@ -132,8 +132,9 @@ pub struct PlanOptions {
     /// What to do at the goal [default: loiter].
     #[arg(long, value_enum)]
     pub end: Option<EndAction>,
-    /// Loiter radius at the goal, metres: at least the turn radius on a fixed wing,
-    /// never negative (the firmware reads that as counter-clockwise).
+    /// Loiter radius at the goal, metres: 0 or at least the turn radius on a fixed wing
+    /// (0: circle at the turn radius), never negative (the firmware reads that as
+    /// counter-clockwise).
     #[arg(long, value_name = "M")]
     pub loiter_radius: Option<f64>,
     /// Ground within this distance either side of the track counts, metres [default: 30].

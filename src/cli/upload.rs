@@ -104,7 +104,11 @@ pub fn run(a: UploadArgs) -> CliResult {
             for n in &report.verify.normalized {
                 outln!(
                     "normalized: item {} {}: {} -> {} ({})",
-                    n.seq, n.field, n.sent, n.read_back, n.why
+                    n.seq,
+                    n.field,
+                    n.sent,
+                    n.read_back,
+                    n.why
                 )?;
             }
             if verified {

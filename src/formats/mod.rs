@@ -370,6 +370,10 @@ pub fn show_num(v: f64) -> String {
 /// so an altitude of 1e308 or 3.5e38 is refused instead of becoming infinity.
 pub const MAX_ITEM_ALT_M: f64 = 100_000.0;
 
+/// Largest loiter radius a file may give, metres (either sign: the sign is the
+/// direction of the circle).
+pub const MAX_LOITER_RADIUS_M: f64 = 10_000.0;
+
 /// Home altitudes a file may give, metres AMSL: a home is on (or near) the ground,
 /// and the ground lies between the Dead Sea shore and Everest's summit.
 pub const HOME_ALT_RANGE_AMSL_M: (f64, f64) = (-1_000.0, 10_000.0);
@@ -409,6 +413,26 @@ pub fn check_numbers(m: &Mission) -> Result<(), ContentError> {
             return Err(ContentError::new(
                 place(),
                 format!("param7 (z) {alt} is beyond the f32 range MAVLink carries"),
+            ));
+        }
+        // The check flies (and samples) the circle a loiter names: a radius of 1e9 m
+        // is no circle any aircraft flies, and sampling it would take hours.
+        use crate::mission::cmd;
+        let loiter_param = match it.command {
+            cmd::NAV_LOITER_TO_ALT => Some(1),
+            cmd::NAV_LOITER_UNLIM | cmd::NAV_LOITER_TURNS | cmd::NAV_LOITER_TIME => Some(2),
+            _ => None,
+        };
+        if let Some(k) = loiter_param
+            && (it.params[k] as f64).abs() > MAX_LOITER_RADIUS_M
+        {
+            return Err(ContentError::new(
+                place(),
+                format!(
+                    "loiter radius (param{}) {} m is beyond {MAX_LOITER_RADIUS_M} m",
+                    k + 1,
+                    show_num(it.params[k] as f64)
+                ),
             ));
         }
         if let Some(k) = it.params.iter().position(|p| p.is_infinite()) {

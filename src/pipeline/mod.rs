@@ -170,9 +170,7 @@ impl MissionError {
                 match source {
                     // A point off the DEM is a mistake in the request, not a verdict
                     // on the terrain.
-                    PlanError::BadRequest(_) | PlanError::OutsideDem { .. } => {
-                        ErrorKind::BadInput
-                    }
+                    PlanError::BadRequest(_) | PlanError::OutsideDem { .. } => ErrorKind::BadInput,
                     _ => ErrorKind::NoSafePlan,
                 }
             }

@@ -139,8 +139,18 @@ impl MissionRequest {
         let dist = |v: f64| (0.0..=max_d).contains(&v);
         let alt = |v: f64| (alt_lo..=alt_hi).contains(&v);
         let mut rules: Vec<(&'static str, f64, &'static str, bool)> = vec![
-            ("clearance", self.clearance_m, distance, dist(self.clearance_m)),
-            ("ceiling", self.ceiling_amsl_m, altitude, alt(self.ceiling_amsl_m)),
+            (
+                "clearance",
+                self.clearance_m,
+                distance,
+                dist(self.clearance_m),
+            ),
+            (
+                "ceiling",
+                self.ceiling_amsl_m,
+                altitude,
+                alt(self.ceiling_amsl_m),
+            ),
             (
                 "lateral_margin",
                 self.lateral_margin_m,
@@ -171,7 +181,12 @@ impl MissionRequest {
                 angle,
                 a.max_descent_deg > 0.0 && a.max_descent_deg <= 89.0,
             ),
-            ("takeoff_agl", a.takeoff_agl_m, distance, dist(a.takeoff_agl_m)),
+            (
+                "takeoff_agl",
+                a.takeoff_agl_m,
+                distance,
+                dist(a.takeoff_agl_m),
+            ),
             (
                 "acceptance_radius",
                 a.acceptance_radius_m,
@@ -239,7 +254,8 @@ impl MissionRequest {
 
     /// The loiter circle the mission writes is the one the vehicle flies: a fixed wing
     /// cannot circle tighter than its turn radius (the firmware would fly a wider
-    /// circle than the one checked), and a negative radius is the firmware's way of
+    /// circle than the one checked; 0 stays allowed, it says "at the turn radius" and
+    /// is checked as that), and a negative radius is the firmware's way of
     /// saying counter-clockwise, which mavplan does not write.
     fn validate_loiter(&self) -> Result<(), RequestError> {
         let Some(r) = self.loiter_radius_m else {
@@ -253,7 +269,7 @@ impl MissionRequest {
                 "0 or more (a negative radius means a counter-clockwise circle to \
                  PX4 and ArduPilot; mavplan writes clockwise circles)",
             )
-        } else if a.kind == VehicleKind::FixedWing && r < a.turn_radius_m {
+        } else if a.kind == VehicleKind::FixedWing && r > 0.0 && r < a.turn_radius_m {
             return Err(RequestError::LoiterTighterThanTurn {
                 loiter_radius_m: r,
                 turn_radius_m: a.turn_radius_m,
