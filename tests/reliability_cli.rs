@@ -483,14 +483,14 @@ fn a_geographic_dem_reaching_past_the_pole_is_refused() {
         .unwrap();
     ds.set_spatial_ref(&SpatialRef::from_epsg(4326).unwrap())
         .unwrap();
-    let mut band = ds.rasterband(1).unwrap();
-    band.write(
-        (0, 0),
-        (10, 10),
-        &mut gdal::raster::Buffer::new((10, 10), vec![100f32; 100]),
-    )
-    .unwrap();
-    drop(band);
+    ds.rasterband(1)
+        .unwrap()
+        .write(
+            (0, 0),
+            (10, 10),
+            &mut gdal::raster::Buffer::new((10, 10), vec![100f32; 100]),
+        )
+        .unwrap();
     drop(ds);
     let (code, out, err) = run(bin().args(["dem", "info"]).arg(&p));
     assert_eq!(code, 3, "{out}{err}");

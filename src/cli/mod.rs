@@ -56,7 +56,7 @@ pub enum Command {
     Check(check::CheckArgs),
     /// Plan a terrain-following B-spline route (skeleton candidates + PSO).
     #[command(after_help = EXIT_CODES)]
-    Route(route::RouteArgs),
+    Route(Box<route::RouteArgs>),
     /// Write the free area, its Zhang–Suen skeleton and the skeleton graph (for QGIS).
     #[command(after_help = EXIT_CODES)]
     Skeleton(skeleton::SkeletonArgs),
@@ -140,6 +140,6 @@ pub fn run(cli: Cli) -> CliResult {
         Command::Check(a) => check::run(a),
         Command::Plan(a) => plan::run(*a),
         Command::Skeleton(a) => skeleton::run(a),
-        Command::Route(a) => route::run(a),
+        Command::Route(a) => route::run(*a),
     }
 }
