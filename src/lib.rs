@@ -39,6 +39,7 @@ pub mod cli;
 pub mod coords;
 pub mod error;
 pub mod formats;
+pub mod gallop;
 pub mod io_util;
 pub mod link;
 pub mod mission;

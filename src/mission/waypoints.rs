@@ -190,29 +190,8 @@ pub fn curve_to_waypoints(
         }
         // Doubling, then bisection, for the farthest curve point a leg can reach.
         let last = curve.len() - 1;
-        let mut good = i + 1;
-        let mut step = 1;
-        let mut bad = None;
-        while good < last {
-            let j = (good + step).min(last);
-            if leg_ok(&curve, a, i, j, grid, s).is_ok() {
-                good = j;
-                step *= 2;
-            } else {
-                bad = Some(j);
-                break;
-            }
-        }
-        if let Some(mut hi) = bad {
-            while hi - good > 1 {
-                let mid = (good + hi) / 2;
-                if leg_ok(&curve, a, i, mid, grid, s).is_ok() {
-                    good = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-        }
+        let good =
+            crate::gallop::farthest(i + 1, last, |j| leg_ok(&curve, a, i, j, grid, s).is_ok());
         wps.push(curve[good]);
         idx.push(good);
         i = good;

@@ -72,29 +72,7 @@ pub fn pull(
     let mut i = fixed;
     while i < last {
         let a = pts[i];
-        let mut good = i + 1;
-        let mut step = 1;
-        let mut bad = None;
-        while good < last {
-            let j = (good + step).min(last);
-            if in_sight(grid, a, pts[j], l) {
-                good = j;
-                step *= 2;
-            } else {
-                bad = Some(j);
-                break;
-            }
-        }
-        if let Some(mut hi) = bad {
-            while hi - good > 1 {
-                let mid = (good + hi) / 2;
-                if in_sight(grid, a, pts[mid], l) {
-                    good = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-        }
+        let good = crate::gallop::farthest(i + 1, last, |j| in_sight(grid, a, pts[j], l));
         out.push(pts[good]);
         i = good;
     }
