@@ -77,7 +77,8 @@ fn check(file: &Path, dem: &Path, radius: &str) -> (i32, String, String) {
             radius,
             "--lateral-margin",
             "0",
-            // Vertical take-off: these cases are about the legs and turns after it.
+            // Vertical take-off (and radius 0 allowed): these cases are about the legs
+            // and turns after it.
             "--vehicle",
             "multirotor",
         ])
@@ -182,6 +183,8 @@ fn a_mission_without_home_needs_home_for_relative_altitudes() {
         .args([
             "--clearance",
             "100",
+            "--vehicle",
+            "multirotor",
             "--turn-radius",
             "0",
             "--lateral-margin",

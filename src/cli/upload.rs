@@ -19,17 +19,31 @@ pub struct UploadArgs {
     /// Print the verification report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Upload a mission with no items (it empties the vehicle's mission, as
+    /// `mavplan clear` does); refused without this.
+    #[arg(long)]
+    pub allow_empty: bool,
 }
 
 pub fn run(a: UploadArgs) -> CliResult {
     let opts = a.link.options()?;
-    let mut mission = crate::formats::read_mission(&a.file).or_exit(Exit::BadInput)?;
+    let mission = crate::formats::read_mission(&a.file).or_exit(Exit::BadInput)?;
+    if mission.items.is_empty() && !a.allow_empty {
+        return Err(Failure::msg(
+            Exit::BadInput,
+            format!(
+                "{} has no mission items: uploading it would empty the vehicle's mission \
+                 (use `mavplan clear`, or --allow-empty if that is what you mean)",
+                a.file.display()
+            ),
+        ));
+    }
     let rt = link_args::runtime()?;
     rt.block_on(async {
         let mut link = link_args::connect(&opts, a.json).await?;
         let v = link.vehicle();
         if mission.firmware != v.firmware {
-            eprintln!(
+            errln!(
                 "note: {} is planned for {:?} but the vehicle runs {:?}; numbering items for {:?}",
                 a.file.display(),
                 mission.firmware,
@@ -37,9 +51,8 @@ pub fn run(a: UploadArgs) -> CliResult {
                 v.firmware
             );
         }
-        // Renumber for the vehicle's convention (DO_JUMP targets move with ArduPilot's
-        // home at seq 0).
-        crate::formats::set_firmware(&mut mission, v.firmware);
+        // `Link::upload` numbers the items for the vehicle (DO_JUMP targets move with
+        // ArduPilot's home at seq 0).
         let pb = link_args::progress_bar("upload");
         let result = link
             .upload(&mission, &mut link_args::on_progress(&pb))
@@ -59,7 +72,7 @@ pub fn run(a: UploadArgs) -> CliResult {
                         "error": e.to_string(),
                         "vehicle_state": state_after_failed_upload(v.firmware),
                     });
-                    println!("{}", serde_json::to_string_pretty(&j).unwrap_or_default());
+                    outln!("{}", serde_json::to_string_pretty(&j).unwrap_or_default())?;
                 }
                 return Err(Failure::msg(
                     Exit::Link,
@@ -86,13 +99,17 @@ pub fn run(a: UploadArgs) -> CliResult {
                 "differences": report.verify.differences,
                 "normalized": report.verify.normalized,
             });
-            println!("{}", serde_json::to_string_pretty(&j).unwrap_or_default());
+            outln!("{}", serde_json::to_string_pretty(&j).unwrap_or_default())?;
         } else {
             for n in &report.verify.normalized {
-                println!(
+                outln!(
                     "normalized: item {} {}: {} -> {} ({})",
-                    n.seq, n.field, n.sent, n.read_back, n.why
-                );
+                    n.seq,
+                    n.field,
+                    n.sent,
+                    n.read_back,
+                    n.why
+                )?;
             }
             if verified {
                 let home = if v.firmware.home_is_item_zero() {
@@ -100,12 +117,12 @@ pub fn run(a: UploadArgs) -> CliResult {
                 } else {
                     ""
                 };
-                println!(
+                outln!(
                     "verified: {} items{home} on system {} ({:?}) read back as sent",
                     mission.items.len(),
                     v.peer.system,
                     v.firmware
-                );
+                )?;
             }
         }
         if !verified {

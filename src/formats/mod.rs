@@ -22,7 +22,7 @@
 use std::path::Path;
 
 use crate::coords::Wgs84;
-use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem, cmd, frame};
+use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem, frame};
 
 pub mod geojson;
 pub mod kml;
@@ -86,13 +86,17 @@ impl Format {
 
     /// Parse text of this format. `default_firmware` is used when the file does not
     /// say which autopilot it is for (.waypoints always; GeoJSON/KML not written by us).
+    /// Every number the mission holds is checked ([`check_numbers`]) whatever the
+    /// format, so no reader can hand a NaN or an overflowed altitude to the check.
     pub fn parse(self, text: &str, default_firmware: Firmware) -> Result<Mission, ContentError> {
-        match self {
+        let m = match self {
             Format::QgcPlan => plan::read_plan(text),
             Format::Waypoints => waypoints::read_waypoints(text, default_firmware),
             Format::GeoJson => geojson::read_geojson(text, default_firmware),
             Format::Kml => kml::read_kml(text, default_firmware),
-        }
+        }?;
+        check_numbers(&m)?;
+        Ok(m)
     }
 
     /// Render a mission as text of this format.
@@ -351,6 +355,100 @@ pub(crate) struct ItemFields {
     pub autocontinue: bool,
 }
 
+/// A number as a message shows it: plainly when short, in exponent form when it would
+/// run to hundreds of digits (1e308).
+pub fn show_num(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-6..1e15).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// Largest altitude magnitude a global-frame item may have, metres: far above any
+/// aircraft this tool plans for, and far inside f32 (which MISSION_ITEM_INT carries),
+/// so an altitude of 1e308 or 3.5e38 is refused instead of becoming infinity.
+pub const MAX_ITEM_ALT_M: f64 = 100_000.0;
+
+/// Largest loiter radius a file may give, metres (either sign: the sign is the
+/// direction of the circle).
+pub const MAX_LOITER_RADIUS_M: f64 = 10_000.0;
+
+/// Home altitudes a file may give, metres AMSL: a home is on (or near) the ground,
+/// and the ground lies between the Dead Sea shore and Everest's summit.
+pub const HOME_ALT_RANGE_AMSL_M: (f64, f64) = (-1_000.0, 10_000.0);
+
+/// The one number check every reader's result passes: the home altitude finite and on
+/// the Earth's surface; every item's altitude finite and within [`MAX_ITEM_ALT_M`] in a
+/// global frame (not infinite elsewhere, where NaN may mean "unused"); no parameter
+/// infinite (NaN is MAVLink's "unused / keep current"). Items are counted from 0, as
+/// `mavplan check` counts them.
+pub fn check_numbers(m: &Mission) -> Result<(), ContentError> {
+    if let Some(h) = &m.home {
+        let (lo, hi) = HOME_ALT_RANGE_AMSL_M;
+        if !(h.alt_amsl_m.is_finite() && (lo..=hi).contains(&h.alt_amsl_m)) {
+            return Err(ContentError::new(
+                "home",
+                format!(
+                    "altitude {} must be a number from {lo} to {hi} m AMSL (a home is on the ground)",
+                    show_num(h.alt_amsl_m)
+                ),
+            ));
+        }
+    }
+    for (i, it) in m.items.iter().enumerate() {
+        let place = || format!("item {i} (command {})", it.command);
+        let alt = it.alt_m as f64;
+        if is_global(it.frame) {
+            if !(alt.is_finite() && alt.abs() <= MAX_ITEM_ALT_M) {
+                return Err(ContentError::new(
+                    place(),
+                    format!(
+                        "altitude {} must be a number within {MAX_ITEM_ALT_M} m in a global frame",
+                        show_num(alt)
+                    ),
+                ));
+            }
+        } else if alt.is_infinite() {
+            return Err(ContentError::new(
+                place(),
+                format!("param7 (z) {alt} is beyond the f32 range MAVLink carries"),
+            ));
+        }
+        // The check flies (and samples) the circle a loiter names: a radius of 1e9 m
+        // is no circle any aircraft flies, and sampling it would take hours.
+        use crate::mission::cmd;
+        let loiter_param = match it.command {
+            cmd::NAV_LOITER_TO_ALT => Some(1),
+            cmd::NAV_LOITER_UNLIM | cmd::NAV_LOITER_TURNS | cmd::NAV_LOITER_TIME => Some(2),
+            _ => None,
+        };
+        if let Some(k) = loiter_param
+            && (it.params[k] as f64).abs() > MAX_LOITER_RADIUS_M
+        {
+            return Err(ContentError::new(
+                place(),
+                format!(
+                    "loiter radius (param{}) {} m is beyond {MAX_LOITER_RADIUS_M} m",
+                    k + 1,
+                    show_num(it.params[k] as f64)
+                ),
+            ));
+        }
+        if let Some(k) = it.params.iter().position(|p| p.is_infinite()) {
+            return Err(ContentError::new(
+                place(),
+                format!(
+                    "param{} {} is beyond the f32 range MAVLink carries",
+                    k + 1,
+                    it.params[k]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Which of an item's fields is wrong, so each reader can name its own place.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum BadField {
@@ -363,10 +461,22 @@ pub(crate) enum BadField {
 /// number and x/y a valid latitude/longitude.
 pub(crate) fn item_from_fields(f: ItemFields) -> Result<MissionItem, (BadField, String)> {
     let frame_model = model_frame(f.file_frame);
-    if is_global(frame_model) && !f.alt_m.is_finite() {
+    if is_global(frame_model) && !(f.alt_m.is_finite() && f.alt_m.abs() <= MAX_ITEM_ALT_M) {
         return Err((
             BadField::Altitude,
-            format!("altitude {} must be a number in a global frame", f.alt_m),
+            format!(
+                "altitude {} must be a number within {MAX_ITEM_ALT_M} m in a global frame",
+                show_num(f.alt_m)
+            ),
+        ));
+    }
+    if f.alt_m.is_finite() && f.alt_m.abs() > f32::MAX as f64 {
+        return Err((
+            BadField::Altitude,
+            format!(
+                "param7 (z) {} is beyond the f32 range MAVLink carries",
+                show_num(f.alt_m)
+            ),
         ));
     }
     let (lat_e7, lon_e7) =
@@ -399,29 +509,12 @@ pub fn item_alt_amsl_m(item: &MissionItem, home: Option<&Home>) -> Option<f64> {
     }
 }
 
-/// The model holds DO_JUMP targets (param1) as the mission's own vehicle numbers its
-/// items: on PX4 the first item is seq 0, on ArduPilot seq 1 (home is 0). Mission
-/// files number as ArduPilot and QGC do, home at 0: QGC's `doJumpId` starts at 1
-/// and QGC itself moves DO_JUMP targets down by one when it uploads to PX4; the
-/// `.waypoints` INDEX is ArduPilot's seq. So changing a mission's firmware moves its
-/// jump targets, and this is the one place that does it.
+/// Mission files number DO_JUMP targets as ArduPilot and QGC do, home at 0: QGC's
+/// `doJumpId` starts at 1 and QGC itself moves targets down by one when it uploads
+/// to PX4; the `.waypoints` INDEX is ArduPilot's seq. Readers and writers change a
+/// mission's firmware through [`Mission::set_firmware`], which moves the targets.
 pub fn set_firmware(mission: &mut Mission, firmware: Firmware) {
-    let offset = |f: Firmware| i32::from(f.home_is_item_zero());
-    let from = mission.firmware;
-    let delta = offset(firmware) - offset(from);
-    mission.firmware = firmware;
-    if delta == 0 {
-        return;
-    }
-    for it in &mut mission.items {
-        let target = it.params[0];
-        // Only targets that name an item move; anything below the first item's
-        // number (negative, or ArduPilot's home) is left as it is.
-        let first = offset(from) as f32;
-        if it.command == cmd::DO_JUMP && target.fract() == 0.0 && target >= first {
-            it.params[0] = target + delta as f32;
-        }
-    }
+    mission.set_firmware(firmware);
 }
 
 /// Lower-case firmware name as the GeoJSON/KML metadata carries it.
@@ -450,6 +543,7 @@ pub(crate) fn wire_seq(mission: &Mission, index: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mission::cmd;
 
     #[test]
     fn frames_map_between_file_and_model() {

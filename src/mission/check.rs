@@ -56,6 +56,9 @@ pub enum ProblemKind {
     HitsTerrain,
     /// The mission returns to launch but the altitude it returns at is not known.
     ReturnAltitudeUnknown,
+    /// The home altitude is far from the DEM's height there, so every relative
+    /// altitude is off by as much (`mavplan check --strict`).
+    HomeOffTerrain,
 }
 
 /// What a part of a path is called in a message ("the leg", "the turn arc", ...).
@@ -128,8 +131,10 @@ pub struct Probe<P> {
 /// (climb-out) or any more (landing). Before the first probe at the clearance above
 /// the ground in the lateral corridor, and after the last one when the flight ends on
 /// the ground, a probe only has to be above that ground. The launch and touch-down
-/// points themselves (within `site_m`) are the operator's to choose: the DEM cannot
-/// resolve a runway or a launch site.
+/// sites themselves (within `site_m` of the launch and touch-down points, a DEM cell
+/// or the lateral margin, whichever is more) are the operator's to choose: the DEM
+/// cannot resolve a runway or a launch field, and a metre of rough ground beside the
+/// first metres of a take-off says nothing about the field there.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct GroundPhases {
     pub climb_out_from: Option<[f64; 2]>,

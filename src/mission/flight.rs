@@ -934,7 +934,9 @@ pub fn check_flight(
     let phases = GroundPhases {
         climb_out_from: f.launch_m,
         landing_at: f.touchdown_m,
-        site_m: grid.cell_m(),
+        // The field or runway is as wide as the corridor the check looks across: ground
+        // within the lateral margin of the launch or touch-down point is that field.
+        site_m: grid.cell_m().max(limits.lateral_margin_m),
     };
     let mut r = check_probes(&f.probes(step_of(grid, limits)), grid, limits, &phases);
     problems.append(&mut r.problems);
