@@ -5,7 +5,9 @@
 //! RFC 7946 positions are `[longitude, latitude, altitude]`, in that order; they are
 //! written through the formats module's `GeoPosition`, which decides that order.
 //!
-//! - Path: the planner's dense route when given, else the positional items whose
+//! - Path: the drawn path when given (`mavplan plan` gives the whole flight as flown:
+//!   the take-off line, every loiter-to-altitude helix and loiter circle, the turn
+//!   arcs, the landing approach or the way home), else the positional items whose
 //!   altitude can be made AMSL without terrain (AMSL as is; relative above the home).
 //!   Terrain-frame items (and relative ones without a home) are left out of the path
 //!   and their Points are two-dimensional with `"alt_amsl_m": null`.
@@ -113,7 +115,7 @@ fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-/// The path the vehicle flies, with altitudes AMSL: the route if given (as
+/// The path the vehicle flies, with altitudes AMSL: the drawn path if given (as
 /// `(lat_deg, lon_deg, alt_amsl_m)`), else the items whose AMSL altitude is known.
 pub(crate) fn path_points(
     mission: &Mission,
@@ -145,8 +147,9 @@ pub(crate) fn path_points(
     }
 }
 
-/// Render a mission as GeoJSON. `route_amsl` is the planner's dense route as
-/// `(lat_deg, lon_deg, alt_amsl_m)`; without it the path joins the items.
+/// Render a mission as GeoJSON. `route_amsl` is the path to draw (the flight as
+/// flown, or any dense route) as `(lat_deg, lon_deg, alt_amsl_m)`; without it the
+/// path joins the items.
 pub fn write_geojson(
     mission: &Mission,
     route_amsl: Option<&[(f64, f64, f64)]>,

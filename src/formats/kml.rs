@@ -1,4 +1,5 @@
-//! KML 2.2 for Google Earth: the flight path as a LineString with
+//! KML 2.2 for Google Earth: the flight path (the whole flight as flown, when given:
+//! take-off, helices, turns, approach or way home) as a LineString with
 //! `<altitudeMode>absolute</altitudeMode>` (metres AMSL), a Placemark for the home and
 //! one per mission item, coordinates `lon,lat,alt` as KML orders them (written and
 //! read through the formats module's `GeoPosition`, which decides that order).
@@ -60,8 +61,9 @@ fn coordinates(p: &GeoPosition) -> String {
     nums.join(",")
 }
 
-/// Render a mission as KML. `route_amsl` is the planner's dense route as
-/// `(lat_deg, lon_deg, alt_amsl_m)`; without it the path joins the items.
+/// Render a mission as KML. `route_amsl` is the path to draw (the flight as flown,
+/// or any dense route) as `(lat_deg, lon_deg, alt_amsl_m)`; without it the path
+/// joins the items.
 pub fn write_kml(
     mission: &Mission,
     route_amsl: Option<&[(f64, f64, f64)]>,

@@ -701,6 +701,31 @@ impl Flight {
             .sum()
     }
 
+    /// The flown path to draw, as `[x, y, altitude AMSL]` about `step_m` apart, in
+    /// the order flown: the take-off line or climb, the legs with their turn arcs,
+    /// every helix and loiter circle, the approach and the return. Points over
+    /// unknown ground in the terrain frame (no AMSL altitude) are left out.
+    pub fn drawn_path(&self, step_m: f64, grid: &ElevationGrid) -> Vec<[f64; 3]> {
+        let mut out: Vec<[f64; 3]> = Vec::new();
+        for p in self.probes(step_m) {
+            let alt = if p.agl {
+                match grid.elevation_m(p.x_m, p.y_m) {
+                    Ok(g) => g + p.alt_m,
+                    Err(_) => continue,
+                }
+            } else {
+                p.alt_m
+            };
+            let q = [p.x_m, p.y_m, alt];
+            // A vertical climb is probed twice per height (two crossings); the
+            // drawing needs each point once.
+            if out.last() != Some(&q) {
+                out.push(q);
+            }
+        }
+        out
+    }
+
     /// The flown path as dense points `[x, y, alt in its mode, agl?]`, `step_m` apart.
     pub fn probes(&self, step_m: f64) -> Vec<Probe<FlightPart>> {
         let mut out = Vec::new();

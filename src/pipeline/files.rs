@@ -73,12 +73,10 @@ pub fn write_mission_files(
         return Err(WriteError::BadName(name.to_string()));
     }
     let m = &planned.mission;
-    let route_amsl: Vec<(f64, f64, f64)> = planned
-        .route
-        .samples
-        .iter()
-        .map(|p| (p.lat, p.lon, p.alt_amsl_m))
-        .collect();
+    // The GeoJSON and KML draw the flight as flown (take-off, helices, turns, the
+    // approach or the way home), not the planner's curve, which starts at the
+    // route's altitude over the start.
+    let route_amsl = &planned.flown_path_amsl;
     let render = |what: &'static str, r: Result<String, formats::ContentError>| {
         r.map_err(|e| WriteError::Render {
             what,
@@ -95,12 +93,12 @@ pub fn write_mission_files(
             "geojson",
             render(
                 ".geojson",
-                formats::geojson::write_geojson(m, Some(&route_amsl)),
+                formats::geojson::write_geojson(m, Some(route_amsl)),
             )?,
         ),
         (
             "kml",
-            render(".kml", formats::kml::write_kml(m, Some(&route_amsl)))?,
+            render(".kml", formats::kml::write_kml(m, Some(route_amsl)))?,
         ),
         ("route.json", planned.route.to_json()),
     ];

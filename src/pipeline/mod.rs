@@ -27,7 +27,7 @@ use crate::mission::build::{
     loiter_radius_flown_m,
 };
 use crate::mission::check::CheckLimits;
-use crate::mission::flight::FlightSettings;
+use crate::mission::flight::{FlightError, FlightSettings, build_flight};
 use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
@@ -82,6 +82,9 @@ pub struct CheckedMission {
     /// For `end = "rtl"`: the RTL altitude (metres above home) the return was checked
     /// at, the request's or the lowest that clears the way home.
     pub rtl_alt_above_home_m: Option<f64>,
+    /// The whole flight as flown, `(lat_deg, lon_deg, alt_amsl_m)`: take-off, helices,
+    /// legs and turns, approach or return (what the GeoJSON and KML draw).
+    pub flown_path_amsl: Vec<(f64, f64, f64)>,
     pub waypoints_s: f64,
     pub check_s: f64,
 }
@@ -98,6 +101,8 @@ pub struct PlannedMission {
     pub check: MissionCheck,
     /// The RTL altitude (metres above home) the return home was checked at.
     pub rtl_alt_above_home_m: Option<f64>,
+    /// The whole flight as flown, `(lat_deg, lon_deg, alt_amsl_m)`.
+    pub flown_path_amsl: Vec<(f64, f64, f64)>,
     pub times: JobTimes,
 }
 
@@ -437,13 +442,37 @@ pub fn mission_from_curve(
             .notes
             .push("the ground on the way home is unknown: no RTL altitude clears it".into());
     }
+    let flown_path_amsl = flown_path(t, &chosen.mission, a, &ctx.settings)?;
     Ok(CheckedMission {
         mission: chosen.mission,
         check,
         rtl_alt_above_home_m: ctx.settings.rtl_alt_above_home_m,
+        flown_path_amsl,
         waypoints_s,
         check_s: clock.elapsed().as_secs_f64(),
     })
+}
+
+/// The flight the check modelled, as a drawing: one point a DEM cell apart (at least
+/// 10 m), so that every helix and turn shows its shape.
+fn flown_path(
+    t: &Terrain,
+    m: &Mission,
+    a: &crate::mission::Aircraft,
+    settings: &FlightSettings,
+) -> Result<Vec<(f64, f64, f64)>, MissionError> {
+    let flight = build_flight(m, a, &t.grid, &t.frame, settings).map_err(|e| match e {
+        FlightError::Mission(b) => MissionError::Build(b),
+        FlightError::Terrain(e) => MissionError::Terrain(e),
+    })?;
+    let pts = flight.drawn_path(t.grid.cell_m().max(10.0), &t.grid);
+    let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p[0], p[1])).collect();
+    Ok(t.frame
+        .to_wgs84_many(&xy)?
+        .into_iter()
+        .zip(&pts)
+        .map(|(g, p)| (g.lat_deg, g.lon_deg, p[2]))
+        .collect())
 }
 
 /// The main job: route, waypoints, mission, check. A mission that fails its check
@@ -468,6 +497,7 @@ pub fn plan_mission(
         route_local,
         check: checked.check,
         rtl_alt_above_home_m: checked.rtl_alt_above_home_m,
+        flown_path_amsl: checked.flown_path_amsl,
     };
     if planned.check.ok() {
         Ok(planned)
