@@ -13,7 +13,7 @@ use crate::mission::mission_check::{
     MissionCheck, MissionCheckError, ProblemSummary, check_mission,
 };
 use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
-use crate::pipeline::MissionRequest;
+use crate::pipeline::{MissionRequest, Terrain};
 use crate::terrain::Dem;
 
 #[derive(Debug, Args)]
@@ -213,7 +213,8 @@ pub fn run(a: CheckArgs) -> CliResult {
         }
         mission.home = Some(parse_home(h, &dem)?);
     }
-    let (grid, frame) = dem.elevation_grid().or_exit(Exit::BadInput)?;
+    let terrain = Terrain::from_dem(&dem).or_exit(Exit::BadInput)?;
+    let (grid, frame) = (terrain.ground(), &terrain.frame);
     let mut aircraft = Aircraft::defaults(a.vehicle);
     if let Some(r) = a.turn_radius {
         aircraft.turn_radius_m = r;
@@ -224,12 +225,12 @@ pub fn run(a: CheckArgs) -> CliResult {
         ceiling_amsl_m: a.ceiling,
         max_climb_deg: a.max_climb,
         max_descent_deg: a.max_descent,
-        step_m: CheckLimits::step_for(&grid),
+        step_m: CheckLimits::step_for(grid),
     };
     let mut report = check_mission(
         &mission,
-        &grid,
-        &frame,
+        grid,
+        frame,
         &limits,
         &aircraft,
         aircraft.turn_radius_m,

@@ -8,7 +8,7 @@
 use serde::Serialize;
 
 use super::flight_path::{AltMode, FlightPath, Part};
-use crate::terrain::ElevationGrid;
+use crate::terrain::Ground;
 
 /// The limits a path is checked against.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -26,7 +26,7 @@ pub struct CheckLimits {
 
 impl CheckLimits {
     /// Default spacing for a grid: half its cell.
-    pub fn step_for(grid: &ElevationGrid) -> f64 {
+    pub fn step_for(grid: &dyn Ground) -> f64 {
         0.5 * grid.cell_m()
     }
 }
@@ -97,7 +97,7 @@ impl CheckReport {
 pub fn check_path(
     path: &FlightPath,
     mode: AltMode,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     limits: &CheckLimits,
 ) -> CheckReport {
     let mut problems = Vec::new();
@@ -312,7 +312,7 @@ pub fn check_loiter(
     wp: usize,
     radius_m: f64,
     mode: AltMode,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     limits: &CheckLimits,
 ) {
     let c = path.points[wp];
@@ -407,6 +407,7 @@ fn describe(part: Part) -> String {
 mod tests {
     use super::*;
     use crate::mission::flight_path::PathPoint;
+    use crate::terrain::ElevationGrid;
 
     /// Flat ground at 100 m with a ridge 1 cell wide rising to `ridge_m` along x = 500 m.
     fn ridge_grid(ridge_m: f32) -> ElevationGrid {

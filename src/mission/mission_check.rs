@@ -9,7 +9,7 @@ use super::check::{CheckLimits, CheckReport, ProblemKind, check_loiter, check_pa
 use super::flight_path::{FlightPath, Part};
 use super::model::Mission;
 use crate::coords::Wgs84;
-use crate::terrain::{ElevationGrid, LocalFrame, TerrainError};
+use crate::terrain::{Ground, LocalFrame, TerrainError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum MissionCheckError {
@@ -84,7 +84,7 @@ impl Serialize for MissionCheck {
 /// Check a mission's flown path with `turn_radius_m` against the terrain.
 pub fn check_mission(
     m: &Mission,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     frame: &LocalFrame,
     limits: &CheckLimits,
     aircraft: &Aircraft,

@@ -14,7 +14,7 @@
 
 use super::check::{CheckLimits, CheckReport, ProblemKind, check_loiter, check_path};
 use super::flight_path::{AltMode, FlightPath, Part, PathPoint};
-use crate::terrain::ElevationGrid;
+use crate::terrain::Ground;
 
 /// Settings of the curve -> waypoints step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,7 +92,7 @@ fn leg_ok(
     a: PathPoint,
     i: usize,
     j: usize,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     s: &WaypointSettings,
 ) -> Result<(), CheckReport> {
     let b = curve[j];
@@ -117,7 +117,7 @@ fn leg_ok(
 /// the takeoff climb), the last the goal. Returns waypoints with altitudes in the same mode.
 pub fn curve_to_waypoints(
     curve_in: &[PathPoint],
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     s: &WaypointSettings,
 ) -> Result<Vec<PathPoint>, WaypointError> {
     if curve_in.len() < 2 {
@@ -130,9 +130,10 @@ pub fn curve_to_waypoints(
     // raise loop itself is bounded by the tallest altitude any terrain could allow.
     let ceiling = match s.mode {
         AltMode::Amsl => s.limits.ceiling_amsl_m.unwrap_or(f64::INFINITY),
-        AltMode::Agl => s.limits.ceiling_amsl_m.map_or(f64::INFINITY, |c| {
-            c - grid.raster.min_max_m().map_or(0.0, |m| m.0)
-        }),
+        AltMode::Agl => s
+            .limits
+            .ceiling_amsl_m
+            .map_or(f64::INFINITY, |c| c - grid.lowest_m().unwrap_or(0.0)),
     };
 
     let mut wps = vec![curve[0]];
@@ -205,7 +206,7 @@ fn repair(
     mut wps: Vec<PathPoint>,
     mut idx: Vec<usize>,
     curve: &[PathPoint],
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     s: &WaypointSettings,
     ceiling: f64,
 ) -> Result<Vec<PathPoint>, WaypointError> {
@@ -354,6 +355,7 @@ fn repair(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::terrain::ElevationGrid;
 
     fn pt(x: f64, y: f64, a: f64) -> PathPoint {
         PathPoint {

@@ -31,26 +31,56 @@ use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_missi
 use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
 use crate::mission::{AltFrame, Home, Mission};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
-use crate::terrain::{Dem, ElevationGrid, LocalFrame, NoHeight, TerrainError};
+use crate::terrain::{
+    Dem, ElevationGrid, Ground, LocalFrame, NoHeight, SourceGround, TerrainError,
+};
 
-/// A DEM opened once: its heights in a local metric grid and the frame that maps that
-/// grid to WGS84.
+/// A DEM opened once: its heights in a local metric grid (what the planner works
+/// on), the frame that maps that grid to WGS84, and the ground missions are checked
+/// against.
 #[derive(Debug)]
 pub struct Terrain {
     pub grid: ElevationGrid,
     pub frame: LocalFrame,
+    /// The DEM's own pixels when `grid` is a resampling of them (a geographic DEM).
+    source: Option<SourceGround>,
 }
 
 impl Terrain {
     /// Open any GDAL raster DEM and bring it into its local metric frame.
     pub fn open(path: &std::path::Path) -> Result<Terrain, TerrainError> {
-        let (grid, frame) = Dem::open(path)?.elevation_grid()?;
-        Ok(Terrain { grid, frame })
+        Terrain::from_dem(&Dem::open(path)?)
     }
 
-    /// A terrain from a grid already in `frame` (synthetic terrain in tests).
+    /// The terrain of a DEM already opened.
+    pub fn from_dem(dem: &Dem) -> Result<Terrain, TerrainError> {
+        let (grid, frame) = dem.elevation_grid()?;
+        let source = dem.source_ground(&grid, &frame)?;
+        Ok(Terrain {
+            grid,
+            frame,
+            source,
+        })
+    }
+
+    /// A terrain from a grid already in `frame` (synthetic terrain in tests): the
+    /// grid is its own ground.
     pub fn from_parts(grid: ElevationGrid, frame: LocalFrame) -> Terrain {
-        Terrain { grid, frame }
+        Terrain {
+            grid,
+            frame,
+            source: None,
+        }
+    }
+
+    /// What every check, the waypoint step and home altitudes read: the DEM's own
+    /// pixels, never a resampling of them. The planner's grid may be a resampling,
+    /// which on crests runs a few metres below the DEM; its routes are checked here.
+    pub fn ground(&self) -> &dyn Ground {
+        match &self.source {
+            Some(s) => s,
+            None => &self.grid,
+        }
     }
 
     fn wgs84(&self, x_m: f64, y_m: f64) -> Option<Wgs84> {
@@ -264,7 +294,7 @@ pub fn check_limits(t: &Terrain, r: &MissionRequest) -> CheckLimits {
         ceiling_amsl_m: Some(r.ceiling_amsl_m),
         max_climb_deg: Some(r.aircraft.max_climb_deg),
         max_descent_deg: Some(r.aircraft.max_descent_deg),
-        step_m: CheckLimits::step_for(&t.grid),
+        step_m: CheckLimits::step_for(t.ground()),
     }
 }
 
@@ -279,7 +309,7 @@ pub fn mission_from_curve(
 ) -> Result<CheckedMission, MissionError> {
     r.validate()?;
     let clock = Instant::now();
-    let (grid, a) = (&t.grid, &r.aircraft);
+    let (grid, a) = (t.ground(), &r.aircraft);
     let (sx, sy) = t.frame.to_local(r.start)?;
     let ground_start = grid
         .elevation_m(sx, sy)

@@ -23,7 +23,7 @@
 //! - `j_cost = (w4 j4 + w5 j5) / (w4 + w5)`.
 //! - `fitness` (Deb's rule): `j_cost` when feasible, else `1 + j_res`.
 
-use crate::terrain::ElevationGrid;
+use crate::terrain::{ElevationGrid, Ground};
 
 /// Limits and weights the cost is computed with.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -16,7 +16,7 @@
 //!    control points give a straight cubic piece, and each piece stays inside the
 //!    convex hull of its four control points, so the curve stays near the safe polyline.
 
-use crate::terrain::ElevationGrid;
+use crate::terrain::{ElevationGrid, Ground};
 
 /// What a leg must keep to be in line of sight.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -10,6 +10,7 @@ use gdal::{Dataset, DriverManager};
 use super::TerrainError;
 use super::frame::{LocalFrame, Wgs84Transform};
 use super::grid::{ElevationGrid, NoHeight, Raster};
+use super::ground::SourceGround;
 use crate::coords::Wgs84;
 
 /// A DEM held in memory in its own CRS, heights in metres AMSL (NaN = unknown).
@@ -361,10 +362,7 @@ impl Dem {
     /// own (the mean of its pixel's two sides in metres). Nodata stays unknown.
     pub fn elevation_grid(&self) -> Result<(ElevationGrid, LocalFrame), TerrainError> {
         let r = &self.raster;
-        if !self.geographic
-            && (self.linear_unit_m - 1.0).abs() < 1e-12
-            && (r.dx - r.dy).abs() < 1e-9 * r.dx
-        {
+        if self.is_local_grid() {
             let frame = LocalFrame::from_srs(self.srs.clone())?;
             return Ok((ElevationGrid { raster: r.clone() }, frame));
         }
@@ -375,6 +373,39 @@ impl Dem {
         let cell_m = 0.5 * (px + py);
         let raster = self.warp_to(&frame, cell_m)?;
         Ok((ElevationGrid { raster }, frame))
+    }
+
+    /// The ground a mission over `grid` (made by [`Dem::elevation_grid`]) is checked
+    /// against: None when the grid holds the DEM's own pixels, else the DEM's own
+    /// raster read through `frame` (see [`SourceGround`]).
+    pub fn source_ground(
+        &self,
+        grid: &ElevationGrid,
+        frame: &LocalFrame,
+    ) -> Result<Option<SourceGround>, TerrainError> {
+        if self.is_local_grid() {
+            return Ok(None);
+        }
+        let [px, py] = self.pixel_size_m()?;
+        let r = &self.raster;
+        let metres_per_unit = [px / r.dx, py / r.dy];
+        SourceGround::new(
+            r.clone(),
+            &self.xf,
+            frame,
+            grid.extent_m(),
+            metres_per_unit,
+            px.min(py),
+        )
+        .map(Some)
+    }
+
+    /// Whether the DEM is used on its own grid: projected in metres, square pixels.
+    fn is_local_grid(&self) -> bool {
+        let r = &self.raster;
+        !self.geographic
+            && (self.linear_unit_m - 1.0).abs() < 1e-12
+            && (r.dx - r.dy).abs() < 1e-9 * r.dx
     }
 
     /// Warp the in-memory heights into `frame` at `cell_m` with gdalwarp's engine.

@@ -184,35 +184,6 @@ impl ElevationGrid {
         self.raster.bilinear(x_m, y_m)
     }
 
-    /// The highest ground across a corridor of `margin_m` either side of (x, y),
-    /// perpendicular to the unit horizontal direction `dir`, probed at most half a
-    /// cell apart so that no ridge between two probes is missed. Unknown ground
-    /// anywhere in the corridor makes the corridor unknown.
-    pub fn corridor_max_m(
-        &self,
-        x_m: f64,
-        y_m: f64,
-        dir: [f64; 2],
-        margin_m: f64,
-    ) -> Result<f64, NoHeight> {
-        let (nx, ny) = (-dir[1], dir[0]);
-        let k = if margin_m > 0.0 {
-            (margin_m / (0.5 * self.cell_m())).ceil() as i64
-        } else {
-            0
-        };
-        let mut hi = f64::NEG_INFINITY;
-        for j in -k..=k {
-            let off = if k == 0 {
-                0.0
-            } else {
-                margin_m * j as f64 / k as f64
-            };
-            hi = hi.max(self.elevation_m(x_m + nx * off, y_m + ny * off)?);
-        }
-        Ok(hi)
-    }
-
     /// Cell size in metres (the mean of the two axes when they differ).
     pub fn cell_m(&self) -> f64 {
         0.5 * (self.raster.dx + self.raster.dy)
@@ -275,6 +246,7 @@ mod tests {
 
     #[test]
     fn corridor_sees_a_ridge_beside_the_point() {
+        use crate::terrain::Ground;
         // 10 m cells, a one-cell ridge of 500 m in column 5 (x 50..60), flat 100 m
         // elsewhere. Heading north at x = 30, the ridge centre is 25 m to the east.
         let n = 10;

@@ -3,10 +3,12 @@
 pub mod dem;
 pub mod frame;
 pub mod grid;
+pub mod ground;
 
 pub use dem::{BoundsWgs84, Dem, DemInfo};
 pub use frame::LocalFrame;
 pub use grid::{ElevationGrid, NoHeight, Raster};
+pub use ground::{Ground, SourceGround};
 
 /// Why a DEM could not be used.
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,252 @@
+//! The ground a mission is checked against.
+//!
+//! The planner works on an [`ElevationGrid`] in a local metric frame. For a DEM in
+//! geographic degrees that grid is a bilinear resampling of the DEM, and a bilinear
+//! surface sampled and interpolated again runs below the original on every crest (on
+//! the shipped SRTM DEMs by up to 9 m). A check made on the resampled grid could so
+//! pass a leg that clips a ridge by a few metres. The check therefore asks a
+//! [`Ground`], and for a resampled DEM that is a [`SourceGround`]: the DEM's own
+//! pixels, bilinear in the DEM's own CRS, exactly what GDAL reads from the file.
+
+use super::TerrainError;
+use super::frame::{LocalFrame, Wgs84Transform};
+use super::grid::{ElevationGrid, NoHeight, Raster};
+
+/// Terrain heights at local metres (x east, y north): what the check, the waypoint
+/// step and the mission builder ask of the ground.
+pub trait Ground: Sync {
+    /// Terrain height (metres AMSL) at a local position.
+    fn elevation_m(&self, x_m: f64, y_m: f64) -> Result<f64, NoHeight>;
+
+    /// The finest pixel side in metres: probes half of it apart miss no pixel.
+    fn cell_m(&self) -> f64;
+
+    /// The lowest known height, metres AMSL (None when nothing is known).
+    fn lowest_m(&self) -> Option<f64>;
+
+    /// The highest ground across a corridor of `margin_m` either side of (x, y),
+    /// perpendicular to the unit horizontal direction `dir`, probed at most half a
+    /// cell apart so that no ridge between two probes is missed. Unknown ground
+    /// anywhere in the corridor makes the corridor unknown.
+    fn corridor_max_m(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        dir: [f64; 2],
+        margin_m: f64,
+    ) -> Result<f64, NoHeight> {
+        let (nx, ny) = (-dir[1], dir[0]);
+        let k = if margin_m > 0.0 {
+            (margin_m / (0.5 * self.cell_m())).ceil() as i64
+        } else {
+            0
+        };
+        let mut hi = f64::NEG_INFINITY;
+        for j in -k..=k {
+            let off = if k == 0 {
+                0.0
+            } else {
+                margin_m * j as f64 / k as f64
+            };
+            hi = hi.max(self.elevation_m(x_m + nx * off, y_m + ny * off)?);
+        }
+        Ok(hi)
+    }
+}
+
+impl Ground for ElevationGrid {
+    #[inline]
+    fn elevation_m(&self, x_m: f64, y_m: f64) -> Result<f64, NoHeight> {
+        ElevationGrid::elevation_m(self, x_m, y_m)
+    }
+
+    fn cell_m(&self) -> f64 {
+        self.raster.dx.min(self.raster.dy)
+    }
+
+    fn lowest_m(&self) -> Option<f64> {
+        self.raster.min_max_m().map(|m| m.0)
+    }
+}
+
+/// How far (metres) an interpolated position may stray from OSR's exact one. A
+/// position error moves the height read by at most this times the ground's slope:
+/// a centimetre is far below any DEM's own error and any clearance.
+pub const LATTICE_TOLERANCE_M: f64 = 0.01;
+
+/// A DEM's own raster in its own CRS, read at local metres.
+///
+/// Transforming every probe through OSR would cost microseconds each, and a check
+/// makes hundreds of thousands. The map from local metres to the DEM's CRS is smooth
+/// (a projection's curvature is that of the Earth), so it is transformed exactly by
+/// OSR at the nodes of a lattice and interpolated bilinearly between them. The
+/// lattice is made finer until the interpolated position of every lattice cell's
+/// centre is within [`LATTICE_TOLERANCE_M`] of OSR's, measured when it is built.
+pub struct SourceGround {
+    raster: Raster,
+    lattice: Lattice,
+    cell_m: f64,
+    lowest_m: Option<f64>,
+}
+
+impl std::fmt::Debug for SourceGround {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SourceGround")
+            .field("width", &self.raster.width)
+            .field("height", &self.raster.height)
+            .field("cell_m", &self.cell_m)
+            .field("lattice_spacing_m", &self.lattice.spacing_m)
+            .field("lattice_error_m", &self.lattice.error_m)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Local metres -> DEM CRS coordinates, exact at the nodes.
+struct Lattice {
+    x0_m: f64,
+    y0_m: f64,
+    spacing_m: f64,
+    nx: usize,
+    ny: usize,
+    /// Row-major from (x0, y0) eastwards then northwards: DEM CRS (x, y) of each node.
+    nodes: Vec<(f64, f64)>,
+    /// The largest position error measured at the cell centres, metres.
+    error_m: f64,
+}
+
+impl Lattice {
+    /// The DEM CRS position of a local position, None outside the lattice.
+    #[inline]
+    fn map(&self, x_m: f64, y_m: f64) -> Option<(f64, f64)> {
+        let u = (x_m - self.x0_m) / self.spacing_m;
+        let v = (y_m - self.y0_m) / self.spacing_m;
+        let (umax, vmax) = ((self.nx - 1) as f64, (self.ny - 1) as f64);
+        if !(u >= 0.0 && v >= 0.0 && u <= umax && v <= vmax) {
+            return None;
+        }
+        let i = (u.floor() as usize).min(self.nx - 2);
+        let j = (v.floor() as usize).min(self.ny - 2);
+        let (tx, ty) = (u - i as f64, v - j as f64);
+        let n = |i: usize, j: usize| self.nodes[j * self.nx + i];
+        let (a, b, c, d) = (n(i, j), n(i + 1, j), n(i, j + 1), n(i + 1, j + 1));
+        let w = [
+            (1.0 - tx) * (1.0 - ty),
+            tx * (1.0 - ty),
+            (1.0 - tx) * ty,
+            tx * ty,
+        ];
+        Some((
+            w[0] * a.0 + w[1] * b.0 + w[2] * c.0 + w[3] * d.0,
+            w[0] * a.1 + w[1] * b.1 + w[2] * c.1 + w[3] * d.1,
+        ))
+    }
+}
+
+impl SourceGround {
+    /// The DEM's raster (in the CRS `native` maps WGS84 to) read over the local extent
+    /// `(min_x, min_y, max_x, max_y)` of `frame`. `metres_per_unit` converts DEM CRS
+    /// offsets near the extent to metres, (x, y): it turns the tolerance into DEM units.
+    pub(crate) fn new(
+        raster: Raster,
+        native: &Wgs84Transform,
+        frame: &LocalFrame,
+        extent_m: (f64, f64, f64, f64),
+        metres_per_unit: [f64; 2],
+        cell_m: f64,
+    ) -> Result<SourceGround, TerrainError> {
+        let (x0, y0, x1, y1) = extent_m;
+        let mut spacing_m = 2048.0f64.min((x1 - x0).max(y1 - y0).max(1.0));
+        let lattice = loop {
+            let l = Self::lattice(native, frame, (x0, y0, x1, y1), spacing_m, metres_per_unit)?;
+            if l.error_m <= LATTICE_TOLERANCE_M {
+                break l;
+            }
+            if spacing_m < 16.0 {
+                return Err(TerrainError::Warp(format!(
+                    "the DEM's CRS cannot be followed within {LATTICE_TOLERANCE_M} m \
+                     ({:.3} m off at a {spacing_m} m lattice)",
+                    l.error_m
+                )));
+            }
+            spacing_m *= 0.5;
+        };
+        let lowest_m = raster.min_max_m().map(|m| m.0);
+        Ok(SourceGround {
+            raster,
+            lattice,
+            cell_m,
+            lowest_m,
+        })
+    }
+
+    fn lattice(
+        native: &Wgs84Transform,
+        frame: &LocalFrame,
+        (x0, y0, x1, y1): (f64, f64, f64, f64),
+        spacing_m: f64,
+        metres_per_unit: [f64; 2],
+    ) -> Result<Lattice, TerrainError> {
+        let nx = (((x1 - x0) / spacing_m).ceil() as usize).max(1) + 1;
+        let ny = (((y1 - y0) / spacing_m).ceil() as usize).max(1) + 1;
+        let mut local = Vec::with_capacity(nx * ny + (nx - 1) * (ny - 1));
+        for j in 0..ny {
+            for i in 0..nx {
+                local.push((x0 + i as f64 * spacing_m, y0 + j as f64 * spacing_m));
+            }
+        }
+        for j in 0..ny - 1 {
+            for i in 0..nx - 1 {
+                local.push((
+                    x0 + (i as f64 + 0.5) * spacing_m,
+                    y0 + (j as f64 + 0.5) * spacing_m,
+                ));
+            }
+        }
+        let geo = frame.to_wgs84_many(&local)?;
+        let mut exact = native.to_crs_many(&geo)?;
+        let centres = exact.split_off(nx * ny);
+        let mut l = Lattice {
+            x0_m: x0,
+            y0_m: y0,
+            spacing_m,
+            nx,
+            ny,
+            nodes: exact,
+            error_m: 0.0,
+        };
+        for (&(cx, cy), &(ex, ey)) in local[nx * ny..].iter().zip(&centres) {
+            let Some((ax, ay)) = l.map(cx, cy) else {
+                continue;
+            };
+            let err = ((ax - ex) * metres_per_unit[0]).hypot((ay - ey) * metres_per_unit[1]);
+            // A NaN (a point OSR cannot place) must not pass as small.
+            if err.is_nan() {
+                l.error_m = f64::INFINITY;
+            } else if err > l.error_m {
+                l.error_m = err;
+            }
+        }
+        Ok(l)
+    }
+
+    /// The largest interpolation error of the position measured when built, metres.
+    pub fn lattice_error_m(&self) -> f64 {
+        self.lattice.error_m
+    }
+}
+
+impl Ground for SourceGround {
+    #[inline]
+    fn elevation_m(&self, x_m: f64, y_m: f64) -> Result<f64, NoHeight> {
+        let (u, v) = self.lattice.map(x_m, y_m).ok_or(NoHeight::Outside)?;
+        self.raster.bilinear(u, v)
+    }
+
+    fn cell_m(&self) -> f64 {
+        self.cell_m
+    }
+
+    fn lowest_m(&self) -> Option<f64> {
+        self.lowest_m
+    }
+}
