@@ -1,6 +1,8 @@
-//! Checking a flight path against the terrain: every sampled point of every leg and
-//! every turn arc keeps the clearance above the highest ground within the lateral
-//! margin, stays below the ceiling, and every leg within the climb and descent limits.
+//! Checking a flight path against the terrain: every point of every leg and every
+//! turn arc keeps the clearance above the highest ground within the lateral margin
+//! (the exact maximum of the DEM's bilinear surface over the swept corridor, not a
+//! sample of it), stays below the ceiling, and every leg within the climb and
+//! descent limits.
 //!
 //! The checker is deliberately independent of the planner's cost function: it is
 //! the last word on whether a mission is handed over.
@@ -29,6 +31,34 @@ impl CheckLimits {
     pub fn step_for(grid: &dyn Ground) -> f64 {
         0.5 * grid.cell_m()
     }
+}
+
+/// The longest step between two samples of the path, metres.
+///
+/// The ground a sample is held against is the exact highest point of the DEM's
+/// surface over a rectangle that reaches half a step ahead and behind (wider on a
+/// curve, see [`reach_m`]) and the lateral margin either side, so consecutive
+/// rectangles cover the whole swept corridor and no crest between samples is missed.
+/// The step only decides how far the aircraft's altitude changes across one
+/// rectangle, which counts against it: at a 12° climb about a metre at this step.
+pub const MAX_STEP_M: f64 = 10.0;
+
+/// The sample spacing used for `limits` on `grid`.
+fn sample_step_m(limits: &CheckLimits, grid: &dyn Ground) -> f64 {
+    limits
+        .step_m
+        .min(0.5 * grid.cell_m())
+        .min(MAX_STEP_M)
+        .max(1e-3)
+}
+
+/// How far ahead and behind a sample its rectangle of ground reaches: half the step,
+/// and on a curve of `radius_m` whose ground counts `margin_m` out, the outer edge runs
+/// `(radius + margin) / radius` times as far as the track, so the rectangle reaches as
+/// much further. A whisker more, so that rounding never leaves a gap.
+fn reach_m(step_m: f64, margin_m: f64, radius_m: Option<f64>) -> f64 {
+    let widen = radius_m.map_or(1.0, |r| 1.0 + margin_m / r.max(1e-3));
+    0.5 * step_m * widen * (1.0 + 1e-9) + 1e-9
 }
 
 /// What a failed requirement is about: callers decide by this, never by the message.
@@ -102,7 +132,8 @@ pub fn check_path(
 ) -> CheckReport {
     let mut problems = Vec::new();
     let mut parts: Vec<PartReport> = Vec::new();
-    let step = limits.step_m.min(0.5 * grid.cell_m()).max(1e-3);
+    let step = sample_step_m(limits, grid);
+    let margin = limits.lateral_margin_m;
 
     for t in &path.turns {
         if !t.fits {
@@ -154,7 +185,9 @@ pub fn check_path(
     let slope_base_m = 5.0 * grid.cell_m();
     let mut slope_anchor: Option<(f64, f64, f64)> = None;
     let mut slope_flagged: Vec<Part> = Vec::new();
-    for s in path.samples(step) {
+    let samples = path.samples(step);
+    let last = samples.len().saturating_sub(1);
+    for (k, s) in samples.into_iter().enumerate() {
         let idx = match parts.iter().position(|p| p.part == s.part) {
             Some(i) => i,
             None => {
@@ -169,7 +202,22 @@ pub fn check_path(
             }
         };
         let pr = &mut parts[idx];
-        let ground = match grid.corridor_max_m(s.x_m, s.y_m, s.dir, limits.lateral_margin_m) {
+        let radius = match s.part {
+            Part::Leg(_) => None,
+            Part::Turn(_) | Part::Loiter(_) => Some(path.turn_radius_m),
+        };
+        // Following the terrain, the aircraft's altitude follows the ground along the
+        // track, so only the ground across it (exactly) is held against the sample.
+        // Nothing lies behind the path's start or beyond its end.
+        let reach = match mode {
+            AltMode::Amsl => reach_m(step, margin, radius),
+            AltMode::Agl => 0.0,
+        };
+        let span = (
+            if k == 0 { 0.0 } else { reach },
+            if k == last { 0.0 } else { reach },
+        );
+        let ground = match grid.highest_beside_m(s.x_m, s.y_m, s.dir, span, margin) {
             Ok(g) => g,
             Err(why) => {
                 if pr.ok {
@@ -316,8 +364,17 @@ pub fn check_loiter(
     limits: &CheckLimits,
 ) {
     let c = path.points[wp];
-    let step = limits.step_m.min(0.5 * grid.cell_m()).max(1e-3);
+    let step = sample_step_m(limits, grid);
     let k = ((std::f64::consts::TAU * radius_m) / step).ceil().max(8.0) as usize;
+    let margin = limits.lateral_margin_m;
+    let reach = match mode {
+        AltMode::Amsl => reach_m(
+            std::f64::consts::TAU * radius_m / k as f64,
+            margin,
+            Some(radius_m),
+        ),
+        AltMode::Agl => 0.0,
+    };
     let part = Part::Loiter(wp);
     let mut pr = PartReport {
         part,
@@ -330,7 +387,7 @@ pub fn check_loiter(
         let a = std::f64::consts::TAU * j as f64 / k as f64;
         let (x, y) = (c.x_m + radius_m * a.cos(), c.y_m + radius_m * a.sin());
         let dir = [-a.sin(), a.cos()];
-        let ground = match grid.corridor_max_m(x, y, dir, limits.lateral_margin_m) {
+        let ground = match grid.highest_beside_m(x, y, dir, (reach, reach), margin) {
             Ok(g) => g,
             Err(why) => {
                 if pr.ok {
@@ -469,6 +526,29 @@ mod tests {
         assert!(check_path(&fp, AltMode::Amsl, &g, &l).ok());
         l.lateral_margin_m = 40.0;
         assert!(!check_path(&fp, AltMode::Amsl, &g, &l).ok());
+    }
+
+    #[test]
+    fn a_crest_between_two_samples_is_seen() {
+        // The ridge's crest is 300 m at its cell centre x = 505. Samples 5 m apart from
+        // x = 102.5 fall at 502.5 and 507.5, where the bilinear surface is 250 m
+        // (a quarter of the way down the 200 m flank): a sampled check would see 250.
+        let g = ridge_grid(300.0);
+        let l = limits(50.0);
+        let at = |alt: f64| {
+            let fp = FlightPath::new(vec![pt(102.5, 500.0, alt), pt(902.5, 500.0, alt)], 0.0);
+            check_path(&fp, AltMode::Amsl, &g, &l)
+        };
+        let low = at(349.0);
+        assert!(!low.ok(), "1 m too low over the crest passed");
+        assert!(
+            (low.min_clearance_m.unwrap() - 49.0).abs() < 1e-9,
+            "{:?}",
+            low.min_clearance_m
+        );
+        let high = at(351.0);
+        assert!(high.ok(), "{:?}", high.problems);
+        assert!((high.min_clearance_m.unwrap() - 51.0).abs() < 1e-9);
     }
 
     #[test]

@@ -88,6 +88,11 @@ impl Raster {
     /// makes the result [`NoHeight::NoData`]: unknown terrain is never averaged away.
     pub fn bilinear(&self, x: f64, y: f64) -> Result<f64, NoHeight> {
         let (u, v) = self.to_pixel(x, y);
+        self.bilinear_px(u, v)
+    }
+
+    /// [`Raster::bilinear`] at continuous pixel coordinates (see [`Raster::to_pixel`]).
+    pub fn bilinear_px(&self, u: f64, v: f64) -> Result<f64, NoHeight> {
         if !(u >= 0.0 && v >= 0.0 && u <= self.width as f64 && v <= self.height as f64) {
             return Err(NoHeight::Outside);
         }
@@ -114,6 +119,94 @@ impl Raster {
         Ok(acc)
     }
 
+    /// The highest point of the bilinear surface over a polygon (CRS coordinates,
+    /// even-odd rule; a polygon of no area is its edges), exactly, not sampled.
+    ///
+    /// Inside one interpolation cell the surface is `a + bx + cy + dxy`, whose Hessian
+    /// is never negative definite: it has no maximum inside a region, only on the
+    /// region's boundary. The boundary of (polygon ∩ cell) is made of polygon edges,
+    /// along which the surface is quadratic between the lines through pixel centres,
+    /// and of cell edges, along which it is linear, so its maximum there is a pixel
+    /// centre inside the polygon or a point of a polygon edge. So the maximum is the
+    /// larger of the pixel centres inside and the exact maxima of the quadratic pieces
+    /// of every edge. Unknown ground that carries weight anywhere over the polygon
+    /// makes the answer unknown.
+    pub fn max_in_polygon(&self, poly: &[(f64, f64)]) -> Result<f64, NoHeight> {
+        let px: Vec<(f64, f64)> = poly.iter().map(|&(x, y)| self.to_pixel(x, y)).collect();
+        let mut hi = f64::NEG_INFINITY;
+        for (k, &a) in px.iter().enumerate() {
+            let b = px[(k + 1) % px.len()];
+            hi = hi.max(self.max_on_segment_px(a, b)?);
+        }
+        // Pixel centres inside (all vertices are on the raster, so these are too).
+        let (mut umin, mut umax, mut vmin, mut vmax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for &(u, v) in &px {
+            (umin, umax, vmin, vmax) = (umin.min(u), umax.max(u), vmin.min(v), vmax.max(v));
+        }
+        let c_lo = (umin - 0.5).ceil().max(0.0);
+        let c_hi = (umax - 0.5).floor().min(self.width as f64 - 1.0);
+        let r_lo = (vmin - 0.5).ceil().max(0.0);
+        let r_hi = (vmax - 0.5).floor().min(self.height as f64 - 1.0);
+        if c_lo <= c_hi && r_lo <= r_hi {
+            for r in r_lo as usize..=r_hi as usize {
+                for c in c_lo as usize..=c_hi as usize {
+                    if inside_even_odd(&px, c as f64 + 0.5, r as f64 + 0.5) {
+                        let h = self.at(c, r);
+                        if h.is_nan() {
+                            return Err(NoHeight::NoData);
+                        }
+                        hi = hi.max(h as f64);
+                    }
+                }
+            }
+        }
+        Ok(hi)
+    }
+
+    /// The exact maximum of the surface along the segment between two pixel positions.
+    fn max_on_segment_px(&self, a: (f64, f64), b: (f64, f64)) -> Result<f64, NoHeight> {
+        let at = |t: f64| self.bilinear_px(a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+        // Where the segment crosses a line through pixel centres (u or v at k + 0.5):
+        // between two such crossings it lies in one interpolation cell.
+        let mut ts = vec![0.0, 1.0];
+        for (p, q) in [(a.0, b.0), (a.1, b.1)] {
+            let (lo, hi) = (p.min(q), p.max(q));
+            if hi - lo < 1e-12 {
+                continue;
+            }
+            let mut k = (lo - 0.5).ceil();
+            while k + 0.5 <= hi {
+                let t = (k + 0.5 - p) / (q - p);
+                if t > 0.0 && t < 1.0 {
+                    ts.push(t);
+                }
+                k += 1.0;
+            }
+        }
+        ts.sort_by(f64::total_cmp);
+        let mut hi = at(0.0)?;
+        for w in ts.windows(2) {
+            let (t0, t1) = (w[0], w[1]);
+            if t1 - t0 < 1e-15 {
+                continue;
+            }
+            let tm = 0.5 * (t0 + t1);
+            let (f0, fm, f1) = (at(t0)?, at(tm)?, at(t1)?);
+            hi = hi.max(f0).max(fm).max(f1);
+            // The piece is the quadratic through the three values; a concave one may
+            // peak between them.
+            let c2 = 2.0 * f0 - 4.0 * fm + 2.0 * f1;
+            let c1 = -3.0 * f0 + 4.0 * fm - f1;
+            if c2 < 0.0 {
+                let s = -c1 / (2.0 * c2);
+                if s > 0.0 && s < 1.0 {
+                    hi = hi.max(at(t0 + s * (t1 - t0))?);
+                }
+            }
+        }
+        Ok(hi)
+    }
+
     /// Smallest and largest known height, or None when every pixel is nodata.
     pub fn min_max_m(&self) -> Option<(f64, f64)> {
         let mut lo = f32::INFINITY;
@@ -132,6 +225,19 @@ impl Raster {
         let n = self.heights_m.iter().filter(|h| h.is_nan()).count();
         n as f64 / self.heights_m.len().max(1) as f64
     }
+}
+
+/// Whether (u, v) is inside a polygon by the even-odd rule.
+fn inside_even_odd(poly: &[(f64, f64)], u: f64, v: f64) -> bool {
+    let mut inside = false;
+    let n = poly.len();
+    for k in 0..n {
+        let (a, b) = (poly[k], poly[(k + 1) % n]);
+        if (a.1 > v) != (b.1 > v) && u < a.0 + (v - a.1) / (b.1 - a.1) * (b.0 - a.0) {
+            inside = !inside;
+        }
+    }
+    inside
 }
 
 /// The lower interpolation index along one axis and the weight of the next one, for
@@ -262,6 +368,77 @@ mod tests {
             g.corridor_max_m(5.0, 50.0, [0.0, 1.0], 20.0),
             Err(NoHeight::Outside)
         );
+    }
+
+    #[test]
+    fn polygon_maximum_hand_worked() {
+        let g = grid_2x2();
+        let r = &g.raster;
+        // The square through the four centres holds the highest centre.
+        let sq = [(5.0, 15.0), (15.0, 15.0), (15.0, 5.0), (5.0, 5.0)];
+        assert_eq!(r.max_in_polygon(&sq), Ok(400.0));
+        // A triangle of three centres: its highest corner.
+        assert_eq!(
+            r.max_in_polygon(&[(5.0, 15.0), (15.0, 15.0), (5.0, 5.0)]),
+            Ok(300.0)
+        );
+        // A polygon of no area is a segment: along y = 10 the surface runs 200 -> 300.
+        assert_eq!(r.max_in_polygon(&[(5.0, 10.0), (15.0, 10.0)]), Ok(300.0));
+        // Off the raster is outside; a void under the polygon is unknown.
+        assert_eq!(
+            r.max_in_polygon(&[(5.0, 10.0), (25.0, 10.0)]),
+            Err(NoHeight::Outside)
+        );
+        let v = ElevationGrid::new(0.0, 20.0, 10.0, 2, 2, vec![100.0, f32::NAN, 300.0, 400.0]);
+        assert_eq!(
+            v.raster
+                .max_in_polygon(&[(6.0, 6.0), (9.0, 6.0), (9.0, 9.0)]),
+            Err(NoHeight::NoData)
+        );
+    }
+
+    #[test]
+    fn polygon_maximum_between_samples() {
+        // Corners NW 0, NE 100, SW 100, SE 0: along the NW-SE diagonal the surface is
+        // 200 s (1 - s), 0 at both centres and 50 midway. From the NW centre to three
+        // quarters of the way, the ends read 0 and 37.5 and the piece's midpoint 46.875:
+        // only the quadratic's own peak gives the 50 that lies between them.
+        let g = ElevationGrid::new(0.0, 20.0, 10.0, 2, 2, vec![0.0, 100.0, 100.0, 0.0]);
+        let m = g
+            .raster
+            .max_in_polygon(&[(5.0, 15.0), (12.5, 7.5)])
+            .unwrap();
+        assert!((m - 50.0).abs() < 1e-9, "{m}");
+    }
+
+    proptest::proptest! {
+        /// The exact maximum is the supremum that dense brute-force sampling of the
+        /// polygon approaches from below.
+        #[test]
+        fn polygon_maximum_is_the_sampled_supremum(
+            heights in proptest::collection::vec(0.0f32..1000.0, 25),
+            tri in proptest::collection::vec((0.2f64..4.8, 0.2f64..4.8), 3),
+        ) {
+            let g = ElevationGrid::new(0.0, 5.0, 1.0, 5, 5, heights);
+            let r = &g.raster;
+            let poly: Vec<(f64, f64)> = tri.clone();
+            let exact = r.max_in_polygon(&poly).unwrap();
+            // Barycentric samples of the triangle, 1/200 apart along each weight.
+            let n = 200;
+            let mut sampled = f64::NEG_INFINITY;
+            for i in 0..=n {
+                for j in 0..=(n - i) {
+                    let (a, b) = (i as f64 / n as f64, j as f64 / n as f64);
+                    let c = 1.0 - a - b;
+                    let x = a * tri[0].0 + b * tri[1].0 + c * tri[2].0;
+                    let y = a * tri[0].1 + b * tri[1].1 + c * tri[2].1;
+                    sampled = sampled.max(r.bilinear(x, y).unwrap());
+                }
+            }
+            proptest::prop_assert!(sampled <= exact + 1e-6, "sampled {sampled} above exact {exact}");
+            // Slopes are below 1000 per unit and samples under 0.05 apart.
+            proptest::prop_assert!(exact - sampled <= 1000.0 * 0.05, "exact {exact} sampled {sampled}");
+        }
     }
 
     #[test]

@@ -24,6 +24,32 @@ pub trait Ground: Sync {
     /// The lowest known height, metres AMSL (None when nothing is known).
     fn lowest_m(&self) -> Option<f64>;
 
+    /// The highest ground over a polygon of local positions, exactly (see
+    /// [`Raster::max_in_polygon`]).
+    fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight>;
+
+    /// The highest ground, exactly, over the rectangle around (x, y) that reaches
+    /// `behind_m` back and `ahead_m` forward along the unit horizontal direction `dir`
+    /// and `margin_m` either side of it.
+    fn highest_beside_m(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        dir: [f64; 2],
+        (behind_m, ahead_m): (f64, f64),
+        margin_m: f64,
+    ) -> Result<f64, NoHeight> {
+        let (bx, by) = (dir[0] * behind_m, dir[1] * behind_m);
+        let (ax, ay) = (dir[0] * ahead_m, dir[1] * ahead_m);
+        let (nx, ny) = (-dir[1] * margin_m, dir[0] * margin_m);
+        self.highest_in_m(&[
+            [x_m - bx - nx, y_m - by - ny],
+            [x_m + ax - nx, y_m + ay - ny],
+            [x_m + ax + nx, y_m + ay + ny],
+            [x_m - bx + nx, y_m - by + ny],
+        ])
+    }
+
     /// The highest ground across a corridor of `margin_m` either side of (x, y),
     /// perpendicular to the unit horizontal direction `dir`, probed at most half a
     /// cell apart so that no ridge between two probes is missed. Unknown ground
@@ -66,6 +92,11 @@ impl Ground for ElevationGrid {
 
     fn lowest_m(&self) -> Option<f64> {
         self.raster.min_max_m().map(|m| m.0)
+    }
+
+    fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
+        let poly: Vec<(f64, f64)> = poly_m.iter().map(|p| (p[0], p[1])).collect();
+        self.raster.max_in_polygon(&poly)
     }
 }
 
@@ -248,5 +279,16 @@ impl Ground for SourceGround {
 
     fn lowest_m(&self) -> Option<f64> {
         self.lowest_m
+    }
+
+    /// The polygon's corners go through the lattice; its edges are taken straight in
+    /// the DEM's CRS, which over a check's few tens of metres bends from the mapped
+    /// edge by far less than the lattice's own centimetre.
+    fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
+        let poly = poly_m
+            .iter()
+            .map(|p| self.lattice.map(p[0], p[1]).ok_or(NoHeight::Outside))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.raster.max_in_polygon(&poly)
     }
 }
