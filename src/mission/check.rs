@@ -45,11 +45,14 @@ pub const MAX_STEP_M: f64 = 10.0;
 
 /// The sample spacing used for `limits` on `grid`.
 fn sample_step_m(limits: &CheckLimits, grid: &dyn Ground) -> f64 {
-    limits
-        .step_m
-        .min(0.5 * grid.cell_m())
-        .min(MAX_STEP_M)
-        .max(1e-3)
+    // A NaN step (no limit given) falls to the cap rather than poisoning the rest.
+    let cap = (0.5 * grid.cell_m()).min(MAX_STEP_M);
+    let step = if limits.step_m.is_nan() {
+        cap
+    } else {
+        limits.step_m.min(cap)
+    };
+    step.max(1e-3)
 }
 
 /// How far ahead and behind a sample its rectangle of ground reaches: half the step,
