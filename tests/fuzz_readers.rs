@@ -215,7 +215,10 @@ fn no_false_pass(m: &Mission, f: &LocalFrame, grid: &ElevationGrid) -> Result<()
     } else {
         Some(alts.len().saturating_sub(1))
     };
-    prop_assert!(first.is_some() || alts.is_empty(), "PASS without the clearance: {m:?}");
+    prop_assert!(
+        first.is_some() || alts.is_empty(),
+        "PASS without the clearance: {m:?}"
+    );
     for (j, &(i, amsl)) in alts.iter().enumerate() {
         prop_assert!(
             amsl.is_finite() && amsl >= PLAIN_M - 0.01,

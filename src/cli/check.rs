@@ -14,7 +14,7 @@ use crate::mission::mission_check::{
     MissionCheck, MissionCheckError, ProblemSummary, check_mission_with,
 };
 use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
-use crate::pipeline::MissionRequest;
+use crate::pipeline::{MissionRequest, Terrain};
 use crate::terrain::Dem;
 
 #[derive(Debug, Args)]
@@ -227,7 +227,8 @@ pub fn run(a: CheckArgs) -> CliResult {
         }
         mission.home = Some(parse_home(h, &dem)?);
     }
-    let (grid, frame) = dem.elevation_grid().or_exit(Exit::BadInput)?;
+    let terrain = Terrain::from_dem(&dem).or_exit(Exit::BadInput)?;
+    let (grid, frame) = (terrain.ground(), &terrain.frame);
     let mut aircraft = Aircraft::defaults(a.vehicle);
     if let Some(r) = a.turn_radius {
         aircraft.turn_radius_m = r;
@@ -238,7 +239,7 @@ pub fn run(a: CheckArgs) -> CliResult {
         ceiling_amsl_m: a.ceiling,
         max_climb_deg: a.max_climb,
         max_descent_deg: a.max_descent,
-        step_m: CheckLimits::step_for(&grid),
+        step_m: CheckLimits::step_for(grid),
     };
     // The take-off, helices and return are flown at the limits when given, else at the
     // vehicle's defaults.
@@ -251,7 +252,7 @@ pub fn run(a: CheckArgs) -> CliResult {
         rtl_alt_above_home_m: a.rtl_alt,
         rtl_loiter_radius_m: default_loiter_radius_m(&aircraft),
     };
-    let mut report = check_mission_with(&mission, &grid, &frame, &limits, &aircraft, &settings)
+    let mut report = check_mission_with(&mission, grid, frame, &limits, &aircraft, &settings)
         .map_err(|e| match e {
             MissionCheckError::Mission(BuildError::NoHome) => {
                 Failure::msg(Exit::BadInput, format!("{e} (--home LAT,LON)"))

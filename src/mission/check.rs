@@ -1,6 +1,8 @@
-//! Checking a flight path against the terrain: every sampled point of every leg and
-//! every turn arc keeps the clearance above the highest ground within the lateral
-//! margin, stays below the ceiling, and every leg within the climb and descent limits.
+//! Checking a flight path against the terrain: every point of every leg and every
+//! turn arc keeps the clearance above the highest ground within the lateral margin
+//! (the exact maximum of the DEM's bilinear surface over the swept corridor, not a
+//! sample of it), stays below the ceiling, and every leg within the climb and
+//! descent limits.
 //!
 //! The checker is deliberately independent of the planner's cost function: it is
 //! the last word on whether a mission is handed over.
@@ -8,8 +10,7 @@
 use serde::Serialize;
 
 use super::flight_path::{AltMode, FlightPath, Part};
-
-use crate::terrain::ElevationGrid;
+use crate::terrain::Ground;
 
 /// The limits a path is checked against.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -27,9 +28,40 @@ pub struct CheckLimits {
 
 impl CheckLimits {
     /// Default spacing for a grid: half its cell.
-    pub fn step_for(grid: &ElevationGrid) -> f64 {
+    pub fn step_for(grid: &dyn Ground) -> f64 {
         0.5 * grid.cell_m()
     }
+}
+
+/// The longest step between two samples of the path, metres.
+///
+/// The ground a sample is held against is the exact highest point of the DEM's
+/// surface over a rectangle that reaches half a step ahead and behind (wider on a
+/// curve, see [`reach_m`]) and the lateral margin either side, so consecutive
+/// rectangles cover the whole swept corridor and no crest between samples is missed.
+/// The step only decides how far the aircraft's altitude changes across one
+/// rectangle, which counts against it: at a 12° climb about a metre at this step.
+pub const MAX_STEP_M: f64 = 10.0;
+
+/// The sample spacing used for `limits` on `grid`.
+fn sample_step_m(limits: &CheckLimits, grid: &dyn Ground) -> f64 {
+    // A NaN step (no limit given) falls to the cap rather than poisoning the rest.
+    let cap = (0.5 * grid.cell_m()).min(MAX_STEP_M);
+    let step = if limits.step_m.is_nan() {
+        cap
+    } else {
+        limits.step_m.min(cap)
+    };
+    step.max(1e-3)
+}
+
+/// How far ahead and behind a sample its rectangle of ground reaches: half the step,
+/// and on a curve of `radius_m` whose ground counts `margin_m` out, the outer edge runs
+/// `(radius + margin) / radius` times as far as the track, so the rectangle reaches as
+/// much further. A whisker more, so that rounding never leaves a gap.
+pub(crate) fn reach_m(step_m: f64, margin_m: f64, radius_m: Option<f64>) -> f64 {
+    let widen = radius_m.map_or(1.0, |r| 1.0 + margin_m / r.max(1e-3));
+    0.5 * step_m * widen * (1.0 + 1e-9) + 1e-9
 }
 
 /// What a failed requirement is about: callers decide by this, never by the message.
@@ -124,6 +156,10 @@ pub struct Probe<P> {
     /// circles), so that the climb the ground needs is limited; a take-off, landing or
     /// return is flown on its own profile.
     pub follows_terrain: bool,
+    /// How far behind and ahead along `dir` the ground held against the probe
+    /// reaches, so that consecutive probes' rectangles cover the swept corridor (see
+    /// [`MAX_STEP_M`]); zero where the altitude follows the ground along the track.
+    pub reach_m: (f64, f64),
     pub part: P,
 }
 
@@ -147,7 +183,7 @@ pub struct GroundPhases {
 /// in the terrain frame the climb that following the ground needs.
 pub fn check_probes<P: PartName>(
     probes: &[Probe<P>],
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     limits: &CheckLimits,
     phases: &GroundPhases,
 ) -> CheckReport<P> {
@@ -183,24 +219,25 @@ pub fn check_probes<P: PartName>(
             }
         };
         let pr = &mut parts[idx];
-        let ground = match grid.corridor_max_m(s.x_m, s.y_m, s.dir, limits.lateral_margin_m) {
-            Ok(g) => g,
-            Err(why) => {
-                if pr.ok {
-                    problems.push(Problem {
-                        part: s.part,
-                        kind: ProblemKind::UnknownGround,
-                        message: format!(
-                            "ground unknown along {}: the terrain there is {why}",
-                            s.part.describe()
-                        ),
-                        at_m: Some([s.x_m, s.y_m]),
-                    });
+        let ground =
+            match grid.highest_beside_m(s.x_m, s.y_m, s.dir, s.reach_m, limits.lateral_margin_m) {
+                Ok(g) => g,
+                Err(why) => {
+                    if pr.ok {
+                        problems.push(Problem {
+                            part: s.part,
+                            kind: ProblemKind::UnknownGround,
+                            message: format!(
+                                "ground unknown along {}: the terrain there is {why}",
+                                s.part.describe()
+                            ),
+                            at_m: Some([s.x_m, s.y_m]),
+                        });
+                    }
+                    pr.ok = false;
+                    continue;
                 }
-                pr.ok = false;
-                continue;
-            }
-        };
+            };
         let alt_amsl = if s.agl {
             match grid.elevation_m(s.x_m, s.y_m) {
                 Ok(h) => h + s.alt_m,
@@ -434,36 +471,63 @@ pub fn geometry_problems(path: &FlightPath, mode: AltMode, limits: &CheckLimits)
     problems
 }
 
-/// The probes of a path's samples.
-pub fn path_probes(path: &FlightPath, mode: AltMode, step_m: f64) -> Vec<Probe<Part>> {
-    path.samples(step_m)
+/// The probes of a path's samples, `step_m` apart, each holding the ground over its
+/// share of the corridor (`margin_m` either side).
+pub fn path_probes(
+    path: &FlightPath,
+    mode: AltMode,
+    step_m: f64,
+    margin_m: f64,
+) -> Vec<Probe<Part>> {
+    let samples = path.samples(step_m);
+    let last = samples.len().saturating_sub(1);
+    samples
         .into_iter()
-        .map(|s| Probe {
-            x_m: s.x_m,
-            y_m: s.y_m,
-            alt_m: s.alt_m,
-            agl: mode == AltMode::Agl,
-            dir: s.dir,
-            follows_terrain: mode == AltMode::Agl,
-            part: s.part,
+        .enumerate()
+        .map(|(k, s)| {
+            let radius = match s.part {
+                Part::Leg(_) => None,
+                Part::Turn(_) | Part::Loiter(_) => Some(path.turn_radius_m),
+            };
+            // Following the terrain, the aircraft's altitude follows the ground along
+            // the track, so only the ground across it (exactly) is held against the
+            // sample. Nothing lies behind the path's start or beyond its end.
+            let reach = match mode {
+                AltMode::Amsl => reach_m(step_m, margin_m, radius),
+                AltMode::Agl => 0.0,
+            };
+            Probe {
+                x_m: s.x_m,
+                y_m: s.y_m,
+                alt_m: s.alt_m,
+                agl: mode == AltMode::Agl,
+                dir: s.dir,
+                follows_terrain: mode == AltMode::Agl,
+                reach_m: (
+                    if k == 0 { 0.0 } else { reach },
+                    if k == last { 0.0 } else { reach },
+                ),
+                part: s.part,
+            }
         })
         .collect()
 }
 
-/// The sample spacing of a check: the limit's, at most half a DEM cell.
-pub fn step_of(grid: &ElevationGrid, limits: &CheckLimits) -> f64 {
-    limits.step_m.min(0.5 * grid.cell_m()).max(1e-3)
+/// The sample spacing of a check: the limit's, at most half a DEM cell and
+/// [`MAX_STEP_M`].
+pub fn step_of(grid: &dyn Ground, limits: &CheckLimits) -> f64 {
+    sample_step_m(limits, grid)
 }
 
 /// Check a flight path. `path` altitudes are in `mode`.
 pub fn check_path(
     path: &FlightPath,
     mode: AltMode,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     limits: &CheckLimits,
 ) -> CheckReport {
     let geometry = geometry_problems(path, mode, limits);
-    let probes = path_probes(path, mode, step_of(grid, limits));
+    let probes = path_probes(path, mode, step_of(grid, limits), limits.lateral_margin_m);
     let mut r = check_probes(&probes, grid, limits, &GroundPhases::default());
     let mut problems = geometry;
     problems.append(&mut r.problems);
@@ -484,12 +548,21 @@ pub fn check_loiter(
     wp: usize,
     radius_m: f64,
     mode: AltMode,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     limits: &CheckLimits,
 ) {
     let c = path.points[wp];
-    let step = limits.step_m.min(0.5 * grid.cell_m()).max(1e-3);
+    let step = sample_step_m(limits, grid);
     let k = ((std::f64::consts::TAU * radius_m) / step).ceil().max(8.0) as usize;
+    let margin = limits.lateral_margin_m;
+    let reach = match mode {
+        AltMode::Amsl => reach_m(
+            std::f64::consts::TAU * radius_m / k as f64,
+            margin,
+            Some(radius_m),
+        ),
+        AltMode::Agl => 0.0,
+    };
     let part = Part::Loiter(wp);
     let mut pr = PartReport {
         part,
@@ -502,7 +575,7 @@ pub fn check_loiter(
         let a = std::f64::consts::TAU * j as f64 / k as f64;
         let (x, y) = (c.x_m + radius_m * a.cos(), c.y_m + radius_m * a.sin());
         let dir = [-a.sin(), a.cos()];
-        let ground = match grid.corridor_max_m(x, y, dir, limits.lateral_margin_m) {
+        let ground = match grid.highest_beside_m(x, y, dir, (reach, reach), margin) {
             Ok(g) => g,
             Err(why) => {
                 if pr.ok {
@@ -579,6 +652,7 @@ fn describe(part: Part) -> String {
 mod tests {
     use super::*;
     use crate::mission::flight_path::PathPoint;
+    use crate::terrain::ElevationGrid;
 
     /// Flat ground at 100 m with a ridge 1 cell wide rising to `ridge_m` along x = 500 m.
     fn ridge_grid(ridge_m: f32) -> ElevationGrid {
@@ -640,6 +714,29 @@ mod tests {
         assert!(check_path(&fp, AltMode::Amsl, &g, &l).ok());
         l.lateral_margin_m = 40.0;
         assert!(!check_path(&fp, AltMode::Amsl, &g, &l).ok());
+    }
+
+    #[test]
+    fn a_crest_between_two_samples_is_seen() {
+        // The ridge's crest is 300 m at its cell centre x = 505. Samples 5 m apart from
+        // x = 102.5 fall at 502.5 and 507.5, where the bilinear surface is 250 m
+        // (a quarter of the way down the 200 m flank): a sampled check would see 250.
+        let g = ridge_grid(300.0);
+        let l = limits(50.0);
+        let at = |alt: f64| {
+            let fp = FlightPath::new(vec![pt(102.5, 500.0, alt), pt(902.5, 500.0, alt)], 0.0);
+            check_path(&fp, AltMode::Amsl, &g, &l)
+        };
+        let low = at(349.0);
+        assert!(!low.ok(), "1 m too low over the crest passed");
+        assert!(
+            (low.min_clearance_m.unwrap() - 49.0).abs() < 1e-9,
+            "{:?}",
+            low.min_clearance_m
+        );
+        let high = at(351.0);
+        assert!(high.ok(), "{:?}", high.problems);
+        assert!((high.min_clearance_m.unwrap() - 51.0).abs() < 1e-9);
     }
 
     #[test]

@@ -14,12 +14,12 @@ use super::aircraft::{Aircraft, VehicleKind};
 use super::build::{BuildError, loiter_radius_flown_m};
 use super::check::{
     CheckLimits, CheckReport, GroundPhases, PartName, Probe, Problem, ProblemKind, check_probes,
-    geometry_problems, path_probes, step_of,
+    geometry_problems, path_probes, reach_m, step_of,
 };
 use super::flight_path::{AltMode, FlightPath, Part, PathPoint};
 use super::model::{AltFrame, Firmware, Mission, MissionItem, cmd};
 use crate::coords::Wgs84;
-use crate::terrain::{ElevationGrid, LocalFrame, TerrainError};
+use crate::terrain::{Ground, LocalFrame, TerrainError};
 
 /// Where a probe of the whole flight lies. Indices are mission item indices (in
 /// `Mission::items`) for the take-off, helices, descents and the return, and flown
@@ -247,7 +247,7 @@ fn takeoff_heading(
 pub fn build_flight(
     m: &Mission,
     a: &Aircraft,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     frame: &LocalFrame,
     s: &FlightSettings,
 ) -> Result<Flight, FlightError> {
@@ -538,7 +538,7 @@ fn add_return(
     f: &mut Flight,
     m: &Mission,
     a: &Aircraft,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     home_xy: Option<[f64; 2]>,
     k: usize,
     s: &FlightSettings,
@@ -705,9 +705,9 @@ impl Flight {
     /// the order flown: the take-off line or climb, the legs with their turn arcs,
     /// every helix and loiter circle, the approach and the return. Points over
     /// unknown ground in the terrain frame (no AMSL altitude) are left out.
-    pub fn drawn_path(&self, step_m: f64, grid: &ElevationGrid) -> Vec<[f64; 3]> {
+    pub fn drawn_path(&self, step_m: f64, grid: &dyn Ground) -> Vec<[f64; 3]> {
         let mut out: Vec<[f64; 3]> = Vec::new();
-        for p in self.probes(step_m) {
+        for p in self.probes(step_m, 0.0) {
             let alt = if p.agl {
                 match grid.elevation_m(p.x_m, p.y_m) {
                     Ok(g) => g + p.alt_m,
@@ -726,15 +726,17 @@ impl Flight {
         out
     }
 
-    /// The flown path as dense points `[x, y, alt in its mode, agl?]`, `step_m` apart.
-    pub fn probes(&self, step_m: f64) -> Vec<Probe<FlightPart>> {
+    /// The flown path as dense probes at most `step_m` apart, each holding the ground
+    /// over its share of the corridor `margin_m` either side of the track: together
+    /// they cover the whole swept corridor of every piece.
+    pub fn probes(&self, step_m: f64, margin_m: f64) -> Vec<Probe<FlightPart>> {
         let mut out = Vec::new();
         let agl_route = self.mode == AltMode::Agl;
         for piece in &self.pieces {
             match piece {
                 Piece::Route { first, last } => {
                     let path = self.route_path(*first, *last);
-                    for p in path_probes(&path, self.mode, step_m) {
+                    for p in path_probes(&path, self.mode, step_m, margin_m) {
                         out.push(Probe {
                             x_m: p.x_m,
                             y_m: p.y_m,
@@ -742,6 +744,7 @@ impl Flight {
                             agl: agl_route,
                             dir: p.dir,
                             follows_terrain: agl_route,
+                            reach_m: p.reach_m,
                             part: match p.part {
                                 Part::Leg(i) => FlightPart::Leg(first + i),
                                 Part::Turn(i) => FlightPart::Turn(first + i),
@@ -754,6 +757,13 @@ impl Flight {
                     let l = (b[0] - a[0]).hypot(b[1] - a[1]);
                     let dir = unit([b[0] - a[0], b[1] - a[1]]).unwrap_or([1.0, 0.0]);
                     let k = (l / step_m).ceil().max(1.0) as usize;
+                    // Above the ground (terrain frame) the altitude follows the ground
+                    // along the line: only the ground across it counts.
+                    let reach = if *agl {
+                        0.0
+                    } else {
+                        reach_m(l / k as f64, margin_m, None)
+                    };
                     for j in 0..=k {
                         let t = j as f64 / k as f64;
                         out.push(Probe {
@@ -763,6 +773,10 @@ impl Flight {
                             agl: *agl,
                             dir,
                             follows_terrain: false,
+                            reach_m: (
+                                if j == 0 { 0.0 } else { reach },
+                                if j == k { 0.0 } else { reach },
+                            ),
                             part: *part,
                         });
                     }
@@ -786,6 +800,7 @@ impl Flight {
                                 agl: *agl,
                                 dir,
                                 follows_terrain: false,
+                                reach_m: (0.0, 0.0),
                                 part: *part,
                             });
                         }
@@ -794,6 +809,11 @@ impl Flight {
                 Piece::Helix { helix, part } => {
                     let l = helix.length_m();
                     let k = (l / step_m).ceil().max(8.0) as usize;
+                    let reach = if helix.agl {
+                        0.0
+                    } else {
+                        reach_m(l / k as f64, margin_m, Some(helix.radius_m))
+                    };
                     for j in 0..=k {
                         let (p, alt, dir) = helix.at(l * j as f64 / k as f64);
                         out.push(Probe {
@@ -803,6 +823,10 @@ impl Flight {
                             agl: helix.agl,
                             dir,
                             follows_terrain: helix.agl,
+                            reach_m: (
+                                if j == 0 { 0.0 } else { reach },
+                                if j == k { 0.0 } else { reach },
+                            ),
                             part: *part,
                         });
                     }
@@ -821,6 +845,12 @@ impl Flight {
                     };
                     let l = helix.length_m();
                     let k = (l / step_m).ceil().max(8.0) as usize;
+                    // A closed circle: every probe reaches both ways.
+                    let reach = if agl_route {
+                        0.0
+                    } else {
+                        reach_m(l / k as f64, margin_m, Some(*radius_m))
+                    };
                     for j in 0..k {
                         let (p, alt, dir) = helix.at(l * j as f64 / k as f64);
                         out.push(Probe {
@@ -830,6 +860,7 @@ impl Flight {
                             agl: agl_route,
                             dir,
                             follows_terrain: agl_route,
+                            reach_m: (reach, reach),
                             part: FlightPart::Loiter(*point),
                         });
                     }
@@ -845,7 +876,7 @@ impl Flight {
 /// against the ground with the climb-out and landing phases.
 pub fn check_flight(
     f: &Flight,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     limits: &CheckLimits,
 ) -> CheckReport<FlightPart> {
     let mut problems: Vec<Problem<FlightPart>> = f.problems.clone();
@@ -963,7 +994,12 @@ pub fn check_flight(
         // within the lateral margin of the launch or touch-down point is that field.
         site_m: grid.cell_m().max(limits.lateral_margin_m),
     };
-    let mut r = check_probes(&f.probes(step_of(grid, limits)), grid, limits, &phases);
+    let mut r = check_probes(
+        &f.probes(step_of(grid, limits), limits.lateral_margin_m),
+        grid,
+        limits,
+        &phases,
+    );
     problems.append(&mut r.problems);
     for p in &problems {
         if let Some(pr) = r.parts.iter_mut().find(|q| q.part == p.part) {

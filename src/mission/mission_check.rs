@@ -9,7 +9,7 @@ use super::check::{CheckLimits, CheckReport, ProblemKind};
 use super::flight::{FlightError, FlightPart, FlightSettings, build_flight, check_flight};
 use super::model::Mission;
 use crate::coords::Wgs84;
-use crate::terrain::{ElevationGrid, LocalFrame, TerrainError};
+use crate::terrain::{Ground, LocalFrame, TerrainError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum MissionCheckError {
@@ -85,7 +85,7 @@ impl Serialize for MissionCheck {
 /// the aircraft's own climb and descent (or the limits', when given) and no RTL altitude.
 pub fn check_mission(
     m: &Mission,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     frame: &LocalFrame,
     limits: &CheckLimits,
     aircraft: &Aircraft,
@@ -105,7 +105,7 @@ pub fn check_mission(
 /// or the return home, against the terrain.
 pub fn check_mission_with(
     m: &Mission,
-    grid: &ElevationGrid,
+    grid: &dyn Ground,
     frame: &LocalFrame,
     limits: &CheckLimits,
     aircraft: &Aircraft,

@@ -12,7 +12,7 @@
 
 use crate::coords::Wgs84;
 use crate::formats;
-use crate::mission::check::CheckLimits;
+use crate::mission::check::{CheckLimits, reach_m, step_of};
 use crate::mission::flight::{FlightSettings, tangent_angle};
 use crate::mission::mission_check::{MissionCheck, check_mission_with};
 use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, cmd};
@@ -44,7 +44,7 @@ impl Context<'_> {
         let reread = formats::plan::read_plan(&formats::plan::write_plan(&m)?)?;
         let check = check_mission_with(
             &reread,
-            &self.terrain.grid,
+            self.terrain.ground(),
             &self.terrain.frame,
             &self.limits,
             self.aircraft,
@@ -58,7 +58,9 @@ impl Context<'_> {
         Some(match self.frame {
             AltFrame::Amsl => alt_amsl_m,
             AltFrame::Relative => alt_amsl_m - self.home.alt_amsl_m,
-            AltFrame::Terrain => alt_amsl_m - self.terrain.grid.elevation_m(xy[0], xy[1]).ok()?,
+            AltFrame::Terrain => {
+                alt_amsl_m - self.terrain.ground().elevation_m(xy[0], xy[1]).ok()?
+            }
         })
     }
 
@@ -225,7 +227,7 @@ pub(crate) fn landings(
         for k in 0..12 {
             let b = std::f64::consts::TAU * k as f64 / 12.0;
             let land = [c[0] + reach * b.cos(), c[1] + reach * b.sin()];
-            let Ok(ground) = ctx.terrain.grid.elevation_m(land[0], land[1]) else {
+            let Ok(ground) = ctx.terrain.ground().elevation_m(land[0], land[1]) else {
                 continue;
             };
             let (Some(helix), Some(touch)) = (
@@ -258,27 +260,37 @@ pub(crate) fn rtl_alt_needed(
     home: [f64; 2],
     circle_m: Option<f64>,
 ) -> Option<f64> {
-    let g = &ctx.terrain.grid;
+    let g = ctx.terrain.ground();
     let margin = ctx.limits.lateral_margin_m;
-    let step = 0.5 * g.cell_m();
+    // As the check holds it: the exact highest ground over the rectangles the samples
+    // of the line (and of the circle) sweep.
+    let step = step_of(g, &ctx.limits);
     let u = unit([home[0] - from[0], home[1] - from[1]]);
     let len = (home[0] - from[0]).hypot(home[1] - from[1]);
     let n = (len / step).ceil().max(1.0) as usize;
+    let reach = reach_m(len / n as f64, margin, None);
     let mut hi = f64::NEG_INFINITY;
     for j in 0..=n {
         let t = len * j as f64 / n as f64;
         hi = hi.max(
-            g.corridor_max_m(from[0] + u[0] * t, from[1] + u[1] * t, u, margin)
-                .ok()?,
+            g.highest_beside_m(
+                from[0] + u[0] * t,
+                from[1] + u[1] * t,
+                u,
+                (reach, reach),
+                margin,
+            )
+            .ok()?,
         );
     }
     if let Some(r) = circle_m {
         let k = (std::f64::consts::TAU * r / step).ceil().max(8.0) as usize;
+        let reach = reach_m(std::f64::consts::TAU * r / k as f64, margin, Some(r));
         for j in 0..k {
             let phi = std::f64::consts::TAU * j as f64 / k as f64;
             let (x, y) = (home[0] + r * phi.cos(), home[1] + r * phi.sin());
             hi = hi.max(
-                g.corridor_max_m(x, y, [-phi.sin(), phi.cos()], margin)
+                g.highest_beside_m(x, y, [-phi.sin(), phi.cos()], (reach, reach), margin)
                     .ok()?,
             );
         }
