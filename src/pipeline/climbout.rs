@@ -12,10 +12,11 @@
 
 use crate::coords::Wgs84;
 use crate::formats;
+use crate::mission::build::default_loiter_radius_m;
 use crate::mission::check::{CheckLimits, reach_m, step_of};
 use crate::mission::flight::{FlightSettings, tangent_angle};
 use crate::mission::mission_check::{MissionCheck, check_mission_with};
-use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, cmd};
+use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd};
 
 use super::{MissionError, Terrain};
 
@@ -297,4 +298,100 @@ pub(crate) fn rtl_alt_needed(
     }
     // Whole metres, rounded up, as the parameters are set.
     Some((hi + ctx.limits.clearance_m - ctx.home.alt_amsl_m).ceil() + 1.0)
+}
+
+/// A return to launch that cannot fly straight home from the goal (unknown ground on
+/// the line, or ground that needs an RTL altitude above the ceiling) first flies the
+/// route back: it turns round at the goal (on a loiter-to-altitude circle of the turn
+/// radius tangent to the last leg, held at the goal's altitude, left when heading
+/// back; a multirotor that turns on the spot just turns), flies
+/// the route's waypoints in reverse to the first one from which the line home clears
+/// the ground under the ceiling (and under `rtl_alt_m`, when the operator set it), and
+/// returns from there. The nearest such waypoint to the goal is taken: the shortest
+/// detour. The result is the best candidate and the RTL altitude it was checked at.
+pub(crate) fn returns_along_route(
+    ctx: &mut Context,
+    m: &Mission,
+    home_xy: [f64; 2],
+    ceiling_amsl_m: f64,
+    rtl_alt_m: Option<f64>,
+) -> Result<Option<(Candidate, f64)>, MissionError> {
+    let Some(rtl_idx) = m
+        .items
+        .iter()
+        .rposition(|it| it.command == cmd::NAV_RETURN_TO_LAUNCH)
+    else {
+        return Ok(None);
+    };
+    let wps: Vec<usize> = (0..rtl_idx)
+        .filter(|&i| m.items[i].command == cmd::NAV_WAYPOINT)
+        .collect();
+    let Some((&goal_idx, route)) = wps.split_last() else {
+        return Ok(None);
+    };
+    let local = |i: usize| -> Result<[f64; 2], MissionError> {
+        let it = &m.items[i];
+        let (x, y) = ctx.terrain.frame.to_local(Wgs84 {
+            lat_deg: it.lat_deg(),
+            lon_deg: it.lon_deg(),
+        })?;
+        Ok([x, y])
+    };
+    let goal = local(goal_idx)?;
+    let a = ctx.aircraft;
+    let circle = (a.kind == VehicleKind::FixedWing).then(|| default_loiter_radius_m(a));
+    for j in (0..route.len()).rev() {
+        let from = local(route[j])?;
+        let Some(need) = rtl_alt_needed(ctx, from, home_xy, circle) else {
+            continue;
+        };
+        if ctx.home.alt_amsl_m + need > ceiling_amsl_m || rtl_alt_m.is_some_and(|h| h < need) {
+            continue;
+        }
+        let rtl = rtl_alt_m.unwrap_or(need);
+        let back: Vec<MissionItem> = route[j..].iter().rev().map(|&i| m.items[i]).collect();
+        let g = m.items[goal_idx];
+        let frame = g.alt_frame().expect("a waypoint has a global frame");
+        // Anything that turns on a radius turns round on a circle; a multirotor that
+        // turns on the spot stops at the goal and flies back.
+        let turns: Vec<Option<MissionItem>> = if a.turn_radius_m > 0.0 {
+            let before = local(*route.last().expect("j indexes route"))?;
+            let v = unit([goal[0] - before[0], goal[1] - before[1]]);
+            let r = a.turn_radius_m;
+            [1.0, -1.0]
+                .into_iter()
+                .map(|sign| {
+                    let c = tangent_centre(goal, v, r, sign);
+                    let p = ctx.wgs84(c)?;
+                    Ok(Some(MissionItem::nav(
+                        cmd::NAV_LOITER_TO_ALT,
+                        p.lat_deg,
+                        p.lon_deg,
+                        f64::from(g.alt_m),
+                        frame,
+                        loiter_to_alt_params(r, sign),
+                    )))
+                })
+                .collect::<Result<_, MissionError>>()?
+        } else {
+            vec![None]
+        };
+        let saved = ctx.settings.rtl_alt_above_home_m;
+        ctx.settings.rtl_alt_above_home_m = Some(rtl);
+        let mut cands = Vec::new();
+        for turn in turns {
+            let mut m2 = m.clone();
+            let insert: Vec<MissionItem> = turn.into_iter().chain(back.iter().copied()).collect();
+            m2.items.splice(rtl_idx..rtl_idx, insert);
+            cands.push(ctx.check(m2)?);
+        }
+        return Ok(match best(cands) {
+            Some(c) => Some((c, rtl)),
+            None => {
+                ctx.settings.rtl_alt_above_home_m = saved;
+                None
+            }
+        });
+    }
+    Ok(None)
 }

@@ -437,12 +437,21 @@ pub fn mission_from_curve(
         home,
     };
     let goal_xy = xy.last().map(|p| [p.0, p.1]).unwrap_or([sx, sy]);
-    if r.end == EndAction::Rtl && r.rtl_alt_above_home_m.is_none() {
+    // The straight line home from the goal flies when the RTL altitude it needs is
+    // known, under the ceiling, and (when the operator set one) under the one set.
+    let mut straight_home = true;
+    if r.end == EndAction::Rtl {
         let circle = (a.kind == VehicleKind::FixedWing).then(|| default_loiter_radius_m(a));
-        ctx.settings.rtl_alt_above_home_m =
-            climbout::rtl_alt_needed(&ctx, goal_xy, [sx, sy], circle);
+        let need = climbout::rtl_alt_needed(&ctx, goal_xy, [sx, sy], circle);
+        straight_home = need.is_some_and(|h| {
+            home.alt_amsl_m + h <= r.ceiling_amsl_m
+                && r.rtl_alt_above_home_m.is_none_or(|set| set >= h)
+        });
+        if r.rtl_alt_above_home_m.is_none() {
+            ctx.settings.rtl_alt_above_home_m = need;
+        }
     }
-    let chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
+    let mut chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
         let (dx, dy) = t.frame.to_local(r.direction)?;
         let w1 = [wps_local[1].x_m, wps_local[1].y_m, geo_wps[1].alt_amsl_m];
         let climbed = climbout::best(climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], w1)?);
@@ -466,7 +475,27 @@ pub fn mission_from_curve(
     } else {
         ctx.check(base)?
     };
+    let mut back_along_route = false;
+    if !straight_home
+        && let Some((c, _)) = climbout::returns_along_route(
+            &mut ctx,
+            &chosen.mission,
+            [sx, sy],
+            r.ceiling_amsl_m,
+            r.rtl_alt_above_home_m,
+        )?
+    {
+        chosen = c;
+        back_along_route = true;
+    }
     let mut check = chosen.check;
+    if back_along_route {
+        check.notes.push(
+            "the straight line home from the goal does not clear the ground under the \
+             ceiling: the mission flies the route back and returns to launch from nearer home"
+                .into(),
+        );
+    }
     if r.end == EndAction::Rtl && ctx.settings.rtl_alt_above_home_m.is_none() {
         check
             .notes
