@@ -203,3 +203,105 @@ fn a_mission_without_home_needs_home_for_relative_altitudes() {
     );
     assert!(stdout.contains("150.0 m"), "{stdout}");
 }
+
+#[test]
+fn a_fixed_wing_takeoff_climbing_1600_m_toward_the_ridge_fails_with_place_and_numbers() {
+    // As QGC or Mission Planner writes it: NAV_TAKEOFF at home to 1600 m, then a
+    // waypoint beyond the ridge. A fixed wing flies the take-off straight ahead toward
+    // that waypoint (east) at its 12° climb. It has the 100 m clearance 470 m out
+    // (100 / tan 12°); at the ridge, whose 900 m crest begins at the cell centre
+    // x = 3015 m (1515 m out), it is 1515 tan 12° = 322.0 m above the 500 m plain:
+    // 78.0 m into the crest.
+    let dir = tempfile::tempdir().unwrap();
+    let dem = ridge_dem(dir.path());
+    let m = mission(
+        dir.path(),
+        "climb.waypoints",
+        &[(1500.0, 3000.0, 1600.0), (4500.0, 3000.0, 1600.0)],
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_mavplan"))
+        .arg("check")
+        .arg(&m)
+        .arg("--dem")
+        .arg(&dem)
+        .args([
+            "--clearance",
+            "100",
+            "--vehicle",
+            "fixed-wing",
+            "--turn-radius",
+            "100",
+            "--lateral-margin",
+            "0",
+            "--max-climb",
+            "12",
+            "--max-descent",
+            "12",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(4), "{stdout}{stderr}");
+    assert!(stderr.contains("fails the terrain check"), "{stderr}");
+    // (The 7.5 km climb also overshoots the waypoint and leaves the 6 km DEM; those
+    // are problems of their own.)
+    assert!(stdout.contains("FAIL takeoff at item 0"), "{stdout}");
+    // Nothing of the flight is left out of the check.
+    assert!(
+        !stdout.contains("not checked") && !stdout.contains("unchecked"),
+        "{stdout}"
+    );
+    // The numbers: how far below the crest, and where.
+    let json = Command::new(env!("CARGO_BIN_EXE_mavplan"))
+        .arg("check")
+        .arg(&m)
+        .arg("--dem")
+        .arg(&dem)
+        .args([
+            "--clearance",
+            "100",
+            "--vehicle",
+            "fixed-wing",
+            "--turn-radius",
+            "100",
+            "--lateral-margin",
+            "0",
+            "--max-climb",
+            "12",
+            "--max-descent",
+            "12",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    let p = v["problems"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["kind"] == "below_clearance")
+        .unwrap_or_else(|| panic!("{v}"));
+    let msg = p["message"].as_str().unwrap();
+    assert!(msg.starts_with("takeoff at item 0"), "{msg}");
+    let below: f64 = msg
+        .split(" passes ")
+        .nth(1)
+        .and_then(|r| r.split(" m below the ground").next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{msg}"));
+    let deepest = 900.0 - (500.0 + 1515.0 * 12f64.to_radians().tan());
+    assert!(
+        (below - deepest).abs() < 2.0,
+        "{below} m below, expected about {deepest:.1}"
+    );
+    let f = LocalFrame::utm_for(mavplan::Wgs84::new(46.9, -123.0).unwrap()).unwrap();
+    let at = mavplan::Wgs84::new(
+        p["at"]["lat_deg"].as_f64().unwrap(),
+        p["at"]["lon_deg"].as_f64().unwrap(),
+    )
+    .unwrap();
+    let (x, y) = f.to_local(at).unwrap();
+    assert!((x - X0 - 3015.0).abs() < 20.0, "at x = {}", x - X0);
+    assert!((Y0 - y - 3000.0).abs() < 1.0, "at y = {}", Y0 - y);
+}

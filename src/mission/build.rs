@@ -4,7 +4,6 @@
 use serde::{Deserialize, Serialize};
 
 use super::aircraft::{Aircraft, VehicleKind};
-use super::flight_path::{AltMode, PathPoint};
 use super::model::{AltFrame, Firmware, Home, Mission, MissionItem, cmd};
 use crate::coords::Wgs84;
 
@@ -193,155 +192,6 @@ pub fn loiter_radius_flown_m(a: &Aircraft, param_radius_m: f64) -> Option<f64> {
     (r > 0.0).then_some(r)
 }
 
-/// One point of the path a mission flies, with the mission item it comes from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FlownPoint {
-    pub pos: Wgs84,
-    /// Altitude in the path's [`AltMode`].
-    pub alt_m: f64,
-    /// Index of the mission item (in `Mission::items`).
-    pub item: usize,
-    /// Loiter circle radius flown around this point, if any.
-    pub loiter_radius_m: Option<f64>,
-}
-
-/// What the checker can say about a mission before terrain comes in.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FlownRoute {
-    pub mode: AltMode,
-    pub points: Vec<FlownPoint>,
-    /// Notes on what is not checked (RTL legs, landing descents).
-    pub notes: Vec<String>,
-}
-
-/// The points an autopilot flies through for a mission, from the top of the takeoff
-/// climb (the climb and a final landing descent are vertical at one position and so
-/// not checked for clearance). Relative altitudes become AMSL with the home
-/// altitude; an all-terrain-frame mission stays above ground level.
-pub fn flown_route(m: &Mission, a: &Aircraft) -> Result<FlownRoute, BuildError> {
-    let positional: Vec<(usize, &MissionItem)> = m
-        .items
-        .iter()
-        .enumerate()
-        .filter(|(_, it)| it.is_positional())
-        .collect();
-    if positional.is_empty() {
-        return Err(BuildError::Empty);
-    }
-    let terrain = positional
-        .iter()
-        .filter(|(_, it)| it.alt_frame() == Some(AltFrame::Terrain))
-        .count();
-    let mode = if terrain == 0 {
-        AltMode::Amsl
-    } else if terrain == positional.len() {
-        AltMode::Agl
-    } else {
-        return Err(BuildError::Unreadable(
-            "the mission mixes terrain-frame and other altitudes; check them separately".into(),
-        ));
-    };
-    let home = m.home;
-    let mut notes = Vec::new();
-    let mut points: Vec<FlownPoint> = Vec::new();
-    for (k, it) in &positional {
-        let alt_m = match it
-            .alt_frame()
-            .expect("positional items have a global frame")
-        {
-            AltFrame::Amsl => it.alt_m as f64,
-            AltFrame::Terrain => it.alt_m as f64,
-            AltFrame::Relative => match home {
-                Some(h) => h.alt_amsl_m + it.alt_m as f64,
-                None => {
-                    return Err(BuildError::NoHome);
-                }
-            },
-        };
-        // A takeoff or land item without a position means "here".
-        let (lat, lon) = if it.lat_e7 == 0 && it.lon_e7 == 0 {
-            match points.last().map(|p| p.pos).or(home.map(|h| Wgs84 {
-                lat_deg: h.lat_deg(),
-                lon_deg: h.lon_deg(),
-            })) {
-                Some(p) => (p.lat_deg, p.lon_deg),
-                None => {
-                    return Err(BuildError::Unreadable(format!(
-                        "item {k} has no position and the mission no home"
-                    )));
-                }
-            }
-        } else {
-            (it.lat_deg(), it.lon_deg())
-        };
-        let pos = Wgs84 {
-            lat_deg: lat,
-            lon_deg: lon,
-        };
-        if it.command == cmd::NAV_LAND || it.command == cmd::NAV_VTOL_LAND {
-            // Fly to the landing point at the current altitude; the descent is vertical.
-            let prev_alt = points.last().map_or(alt_m, |p| p.alt_m);
-            points.push(FlownPoint {
-                pos,
-                alt_m: prev_alt,
-                item: *k,
-                loiter_radius_m: None,
-            });
-            notes.push(format!(
-                "the descent of the landing at item {k} is not checked for clearance"
-            ));
-            break;
-        }
-        let loiter_radius_m = match it.command {
-            cmd::NAV_LOITER_UNLIM
-            | cmd::NAV_LOITER_TURNS
-            | cmd::NAV_LOITER_TIME
-            | cmd::NAV_LOITER_TO_ALT => {
-                let r = match it.command {
-                    cmd::NAV_LOITER_TO_ALT => it.params[1],
-                    _ => it.params[2],
-                };
-                loiter_radius_flown_m(a, if r.is_nan() { 0.0 } else { r as f64 })
-            }
-            _ => None,
-        };
-        points.push(FlownPoint {
-            pos,
-            alt_m,
-            item: *k,
-            loiter_radius_m,
-        });
-    }
-    if m.items
-        .iter()
-        .any(|it| it.command == cmd::NAV_RETURN_TO_LAUNCH)
-    {
-        notes.push(
-            "the return-to-launch leg is flown at the autopilot's RTL altitude and is not checked"
-                .into(),
-        );
-    }
-    Ok(FlownRoute {
-        mode,
-        points,
-        notes,
-    })
-}
-
-/// The flown route in local metres, for [`super::flight_path::FlightPath`].
-pub fn to_path_points(route: &FlownRoute, local: &[(f64, f64)]) -> Vec<PathPoint> {
-    route
-        .points
-        .iter()
-        .zip(local)
-        .map(|(p, (x, y))| PathPoint {
-            x_m: *x,
-            y_m: *y,
-            alt_m: p.alt_m,
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -436,26 +286,5 @@ mod tests {
         .unwrap();
         assert_eq!(m.items[2].alt_m, 1200.0);
         assert_eq!(m.items.last().unwrap().command, cmd::NAV_RETURN_TO_LAUNCH);
-    }
-
-    #[test]
-    fn flown_route_reads_back_amsl_and_the_loiter() {
-        let home = Home::new(46.9, -121.9, 700.0);
-        let w = [
-            wp(46.9, -121.9, 800.0, 700.0),
-            wp(46.92, -121.85, 1200.0, 1000.0),
-            wp(46.95, -121.8, 1500.0, 900.0),
-        ];
-        let s = spec(Firmware::Px4, AltFrame::Relative, EndAction::Loiter);
-        let m = build_mission(home, &w, &s).unwrap();
-        let r = flown_route(&m, &s.aircraft).unwrap();
-        assert_eq!(r.mode, AltMode::Amsl);
-        let alts: Vec<f64> = r.points.iter().map(|p| p.alt_m).collect();
-        assert_eq!(alts, [800.0, 1200.0, 1500.0]);
-        assert_eq!(r.points[2].loiter_radius_m, Some(80.0));
-        // Without a home, relative altitudes cannot be read.
-        let mut no_home = m.clone();
-        no_home.home = None;
-        assert!(flown_route(&no_home, &s.aircraft).is_err());
     }
 }

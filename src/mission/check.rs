@@ -367,13 +367,17 @@ pub fn check_probes<P: PartName>(
             && c < limits.clearance_m - 1e-9
         {
             pr.ok = false;
+            let how = if c < 0.0 {
+                format!("{:.1} m below the ground", -c)
+            } else {
+                format!("{c:.1} m above the ground")
+            };
             problems.push(Problem {
                 part: pr.part,
                 kind: ProblemKind::BelowClearance,
                 message: format!(
-                    "{} passes {:.1} m above the ground, below the {:.1} m clearance",
+                    "{} passes {how}, below the {:.1} m clearance",
                     pr.part.describe(),
-                    c,
                     limits.clearance_m
                 ),
                 at_m: Some(at),
@@ -465,6 +469,46 @@ pub fn geometry_problems(path: &FlightPath, mode: AltMode, limits: &CheckLimits)
                     ),
                     at_m: Some([a.x_m, a.y_m]),
                 });
+            }
+        }
+        // A turn arc is shorter than the stretch of the two legs it replaces
+        // (r θ against 2 r tan(θ/2)) but changes altitude as they do, so it climbs or
+        // descends steeper than either leg: by up to 27% at a right angle.
+        for t in &path.turns {
+            if !t.fits || t.tangent_m <= 0.0 || path.turn_radius_m <= 0.0 {
+                continue;
+            }
+            let theta = t.angle_deg.to_radians();
+            if theta < 1e-9 {
+                continue;
+            }
+            let squeeze = 2.0 * t.tangent_m / (path.turn_radius_m * theta);
+            let w = t.waypoint;
+            for i in [w - 1, w] {
+                let l = path.leg_len_m[i];
+                if l < 1e-6 {
+                    continue;
+                }
+                let dz = path.points[i + 1].alt_m - path.points[i].alt_m;
+                let angle = (squeeze * dz / l).atan().to_degrees();
+                if angle > up + 1e-9 || -angle > down + 1e-9 {
+                    let p = path.points[w];
+                    problems.push(Problem {
+                        part: Part::Turn(w),
+                        kind: ProblemKind::LegTooSteep,
+                        message: format!(
+                            "the {:.0}° turn arc {} at {:.1}° (its legs' {:.1}° over the \
+                             shorter arc), beyond the {:.1}° limit",
+                            t.angle_deg,
+                            if angle > 0.0 { "climbs" } else { "descends" },
+                            angle.abs(),
+                            (dz / l).atan().to_degrees().abs(),
+                            if angle > 0.0 { up } else { down }
+                        ),
+                        at_m: Some([p.x_m, p.y_m]),
+                    });
+                    break;
+                }
             }
         }
     }
@@ -681,6 +725,37 @@ mod tests {
             y_m: y,
             alt_m: a,
         }
+    }
+
+    #[test]
+    fn a_climbing_turn_arc_is_steeper_than_its_leg() {
+        // 200 m up over a 1000 m leg (11.3°), then a right-angle turn at a 100 m
+        // radius onto a level leg. The arc replaces 2 x 100 tan 45° = 200 m of the
+        // polyline, of which the last 100 m climb 20 m, by 100 π/2 = 157.1 m of arc,
+        // half of it (78.5 m) over that climbing stretch: 20 / 78.5 is a 14.3° climb.
+        let path = |climb: f64| {
+            FlightPath::new(
+                vec![
+                    pt(0.0, 0.0, 300.0),
+                    pt(1000.0, 0.0, 300.0 + climb),
+                    pt(1000.0, 1000.0, 300.0 + climb),
+                ],
+                100.0,
+            )
+        };
+        let mut l = limits(0.0);
+        l.max_climb_deg = Some(12.0);
+        let p = geometry_problems(&path(200.0), AltMode::Amsl, &l);
+        assert_eq!(p.len(), 1, "{p:?}");
+        assert_eq!(
+            (p[0].part, p[0].kind),
+            (Part::Turn(1), ProblemKind::LegTooSteep)
+        );
+        let want = (0.2f64 * 200.0 / (100.0 * std::f64::consts::FRAC_PI_2)).atan();
+        assert!((want.to_degrees() - 14.29).abs() < 0.01);
+        assert!(p[0].message.contains("14.3°"), "{}", p[0].message);
+        // 150 m up (8.5° on the leg, 10.8° on the arc) passes.
+        assert!(geometry_problems(&path(150.0), AltMode::Amsl, &l).is_empty());
     }
 
     #[test]
