@@ -48,6 +48,7 @@ fn plan_and_check(spec: &Path) {
     let clearance = t["clearance"].as_float().unwrap();
     let radius = t["turn_radius"].as_float().unwrap();
     let firmware = t["firmware"].as_str().unwrap();
+    let vehicle = t["vehicle"].as_str().unwrap();
     let out = tempfile::tempdir().unwrap();
 
     let (code, stdout, stderr) = run(mavplan()
@@ -56,6 +57,13 @@ fn plan_and_check(spec: &Path) {
         .arg("--out-dir")
         .arg(out.path()));
     assert_eq!(code, 0, "{name}: {stdout}\n{stderr}");
+    // A return home is checked at the RTL altitude the plan states.
+    let rtl: Vec<String> = stdout
+        .split("checked at ")
+        .nth(1)
+        .and_then(|r| r.split(" m above home").next())
+        .map(|h| vec!["--rtl-alt".into(), h.to_string()])
+        .unwrap_or_default();
     for ext in ["plan", "waypoints", "geojson", "kml", "route.json"] {
         let f = out.path().join(format!("{name}.{ext}"));
         assert!(
@@ -78,7 +86,10 @@ fn plan_and_check(spec: &Path) {
                 &clearance.to_string(),
                 "--turn-radius",
                 &radius.to_string(),
+                "--vehicle",
+                vehicle,
             ])
+            .args(&rtl)
             .args(&extra));
         assert_eq!(code, 0, "{name}: check {file}: {stdout}\n{stderr}");
         assert!(stdout.contains("PASS"), "{stdout}");
@@ -93,7 +104,11 @@ fn plan_and_check(spec: &Path) {
     assert!(items.len() >= 3, "{name}: {items:?}");
 
     let step = if name == "christmas" { "2.5" } else { "15" };
-    let (code, stdout, stderr) = run(python("leg_clearance.py").arg(&wp).arg(&dem).arg(step));
+    let (code, stdout, stderr) = run(python("leg_clearance.py")
+        .arg(&wp)
+        .arg(&dem)
+        .arg(step)
+        .arg(vehicle));
     assert_eq!(code, 0, "{name}: {stderr}");
     let legs: Vec<serde_json::Value> = serde_json::from_str(&stdout).unwrap();
     assert!(!legs.is_empty());
@@ -108,9 +123,13 @@ fn plan_and_check(spec: &Path) {
 
 #[test]
 fn every_shipped_mission_plans_checks_and_loads_in_pymavlink() {
-    for spec in specs() {
-        plan_and_check(&spec);
-    }
+    // One thread per spec: each runs separate processes, so the specs overlap.
+    let specs = specs();
+    std::thread::scope(|s| {
+        for spec in &specs {
+            s.spawn(move || plan_and_check(spec));
+        }
+    });
 }
 
 #[test]

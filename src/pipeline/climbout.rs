@@ -14,7 +14,7 @@ use crate::coords::Wgs84;
 use crate::formats;
 use crate::mission::build::default_loiter_radius_m;
 use crate::mission::check::{CheckLimits, reach_m, step_of};
-use crate::mission::flight::{FlightSettings, tangent_angle};
+use crate::mission::flight::{FlightSettings, build_flight, tangent_angle};
 use crate::mission::mission_check::{MissionCheck, check_mission_with};
 use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd};
 
@@ -88,7 +88,37 @@ impl Context<'_> {
 
 /// The best of the candidates: the shortest that passes, else the one with the fewest
 /// problems (the shortest of those), so that a failure is reported on the best try.
-pub(crate) fn best(cands: Vec<Candidate>) -> Option<Candidate> {
+/// The flights are built (cheap) and measured first, then checked (dear) shortest
+/// first: the first that passes is the answer, and only when none does are all of
+/// them checked.
+pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidate>, MissionError> {
+    let mut keyed: Vec<(f64, Mission)> = ms
+        .into_iter()
+        .map(|m| {
+            let len = build_flight(
+                &m,
+                ctx.aircraft,
+                ctx.terrain.ground(),
+                &ctx.terrain.frame,
+                &ctx.settings,
+            )
+            .map_or(f64::INFINITY, |f| f.length_m());
+            (len, m)
+        })
+        .collect();
+    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut tried = Vec::with_capacity(keyed.len());
+    for (_, m) in keyed {
+        let c = ctx.check(m)?;
+        if c.check.ok() {
+            return Ok(Some(c));
+        }
+        tried.push(c);
+    }
+    Ok(best(tried))
+}
+
+fn best(cands: Vec<Candidate>) -> Option<Candidate> {
     cands.into_iter().min_by(|a, b| {
         (a.check.problems.len(), a.check.flown_length_m)
             .partial_cmp(&(b.check.problems.len(), b.check.flown_length_m))
@@ -125,7 +155,7 @@ pub(crate) fn climb_outs(
     start: [f64; 2],
     direction: [f64; 2],
     first_wp: [f64; 3],
-) -> Result<Vec<Candidate>, MissionError> {
+) -> Result<Vec<Mission>, MissionError> {
     let a = ctx.aircraft;
     let u = unit([direction[0] - start[0], direction[1] - start[1]]);
     let climb = (a.max_climb_deg - LIMIT_MARGIN_DEG)
@@ -148,7 +178,7 @@ pub(crate) fn climb_outs(
     };
     let mut straight = base.clone();
     straight.items[0] = takeoff;
-    let mut out = vec![ctx.check(straight.clone())?];
+    let mut out = vec![straight.clone()];
     let r = a.turn_radius_m;
     let w = [first_wp[0], first_wp[1]];
     // The helix may start at the top of the take-off, or further along its line after a
@@ -168,7 +198,7 @@ pub(crate) fn climb_outs(
                 continue;
             };
             lead.items.insert(2, wp);
-            out.push(ctx.check(lead.clone())?);
+            out.push(lead.clone());
         }
         let insert_at = if ext_m > 0.0 { 3 } else { 2 };
         for sign in [1.0, -1.0] {
@@ -195,7 +225,7 @@ pub(crate) fn climb_outs(
                 };
                 let mut m = lead.clone();
                 m.items.insert(insert_at, item);
-                out.push(ctx.check(m)?);
+                out.push(m);
             }
         }
     }
@@ -211,7 +241,7 @@ pub(crate) fn landings(
     base: &Mission,
     before_goal: [f64; 2],
     goal: [f64; 2],
-) -> Result<Vec<Candidate>, MissionError> {
+) -> Result<Vec<Mission>, MissionError> {
     let a = ctx.aircraft;
     let r = a.turn_radius_m;
     let h_app = a.takeoff_agl_m.max(1.0);
@@ -246,7 +276,7 @@ pub(crate) fn landings(
             m.items.pop();
             m.items.push(helix);
             m.items.push(touch);
-            out.push(ctx.check(m)?);
+            out.push(m);
         }
     }
     Ok(out)
@@ -383,9 +413,9 @@ pub(crate) fn returns_along_route(
             let mut m2 = m.clone();
             let insert: Vec<MissionItem> = turn.into_iter().chain(back.iter().copied()).collect();
             m2.items.splice(rtl_idx..rtl_idx, insert);
-            cands.push(ctx.check(m2)?);
+            cands.push(m2);
         }
-        return Ok(match best(cands) {
+        return Ok(match best_of(ctx, cands)? {
             Some(c) => Some((c, rtl)),
             None => {
                 ctx.settings.rtl_alt_above_home_m = saved;

@@ -454,7 +454,10 @@ pub fn mission_from_curve(
     let mut chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
         let (dx, dy) = t.frame.to_local(r.direction)?;
         let w1 = [wps_local[1].x_m, wps_local[1].y_m, geo_wps[1].alt_amsl_m];
-        let climbed = climbout::best(climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], w1)?);
+        let climbed = climbout::best_of(
+            &ctx,
+            climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], w1)?,
+        )?;
         let mut chosen = match climbed {
             Some(c) => c,
             None => ctx.check(base)?,
@@ -467,7 +470,7 @@ pub fn mission_from_curve(
                 [sx, sy]
             };
             let landed = climbout::landings(&ctx, &chosen.mission, before, goal_xy)?;
-            if let Some(l) = climbout::best(landed) {
+            if let Some(l) = climbout::best_of(&ctx, landed)? {
                 chosen = l;
             }
         }

@@ -7,9 +7,13 @@ linear in latitude/longitude, altitude linear along the leg, as autopilots fly
 them), and asks GDAL's own `gdallocationinfo -wgs84` for the ground height of the
 DEM pixel under each point. Prints JSON: per leg {from, to, min_clearance_m,
 lat, lon}. Takeoff climbs and landing descents (vertical at one position) and
-RTL are not legs here.
+RTL are not legs here. Nor is anything to or from a NAV_LOITER_TO_ALT (its
+position is the centre of the circle flown, not a point on the path), and with
+`fixed-wing` nothing from the NAV_TAKEOFF: a fixed wing's take-off ends at its
+take-off height, below the clearance by design, and climbs from there on a path
+that is not a straight leg (tests/whole_flight.rs holds that part of the flight).
 
-Usage: leg_clearance.py FILE.waypoints DEM STEP_M
+Usage: leg_clearance.py FILE.waypoints DEM STEP_M [fixed-wing]
 """
 import json
 import math
@@ -30,6 +34,7 @@ FRAME_TERRAIN = {10, 11}
 
 def main():
     path, dem, step = sys.argv[1], sys.argv[2], float(sys.argv[3])
+    fixed_wing = len(sys.argv) > 4 and sys.argv[4] == "fixed-wing"
     loader = mavwp.MAVWPLoader()
     loader.load(path)
     items = [loader.wp(i) for i in range(loader.count())]
@@ -50,13 +55,15 @@ def main():
         else:
             continue
         if it.command == 21:  # land: fly there at the current altitude, then descend
-            pts.append((it.seq, lat, lon, pts[-1][3], pts[-1][4]))
+            pts.append((it.seq, lat, lon, pts[-1][3], pts[-1][4], it.command))
             break
-        pts.append((it.seq, lat, lon, alt, kind))
+        pts.append((it.seq, lat, lon, alt, kind, it.command))
     queries, owners = [], []
     m_per_deg_lat = 111_132.0
     for k in range(len(pts) - 1):
         a, b = pts[k], pts[k + 1]
+        if 31 in (a[5], b[5]) or (fixed_wing and a[5] == 22):
+            continue
         m_per_deg_lon = 111_320.0 * math.cos(math.radians(a[1]))
         d = math.hypot((b[1] - a[1]) * m_per_deg_lat, (b[2] - a[2]) * m_per_deg_lon)
         n = max(1, int(math.ceil(d / step)))
