@@ -482,6 +482,16 @@ fn rainier_lands_as_a_fixed_wing() {
     assert_eq!(m.items[n - 1].command, cmd::NAV_LAND);
     assert_eq!(m.items[n - 2].command, cmd::NAV_LOITER_TO_ALT);
     round_trips(m);
+    // The drawing ends on the runway: the approach is drawn down to NAV_LAND.
+    let dem = Dem::open(&root().join("dem").join(RAINIER.dem)).unwrap();
+    let end = *p.path.last().unwrap();
+    let land = item_pos(m, n - 1);
+    let d = en(land, end);
+    assert!(
+        d[0].hypot(d[1]) < 1.0,
+        "drawn path ends {d:?} from NAV_LAND"
+    );
+    assert!((end[2] - item_amsl(m, n - 1, &dem)).abs() < 0.5);
     // The KML draws the same flight as the GeoJSON.
     let kml = std::fs::read_to_string(p.dir.path().join("rainier.kml")).unwrap();
     let line = kml.split("<LineString>").nth(1).unwrap();
@@ -498,6 +508,8 @@ fn rainier_returns_as_a_fixed_wing() {
         cmd::NAV_RETURN_TO_LAUNCH
     );
     assert!(p.stdout.contains("RTL_RETURN_ALT (PX4"), "{}", p.stdout);
+    // The line home from the Cowlitz side crosses the volcano: it flies the route back.
+    assert!(p.stdout.contains("flies the route back"), "{}", p.stdout);
 }
 
 #[test]
