@@ -79,6 +79,8 @@ fn main() {
     let mut base = planner_request(&terrain, &common::rainier_request()).expect("Rainier request");
     base.particles = env_usize("PAPER_PARTICLES", base.particles);
     base.generations = env_usize("PAPER_GENERATIONS", base.generations);
+    // The paper runs every generation; so does its comparison.
+    base.patience = None;
     println!(
         "Rainier mission, {runs} seeds, {} particles, {} generations",
         base.particles, base.generations

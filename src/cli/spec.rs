@@ -93,6 +93,10 @@ pub struct PlanOptions {
     /// PSO generations, 1 to 10000 [default: 30].
     #[arg(long, value_name = "N")]
     pub generations: Option<usize>,
+    /// PSO: stop a swarm after this many generations without a better global best; 0
+    /// runs every generation, as the paper does [default: 6].
+    #[arg(long, value_name = "N")]
+    pub patience: Option<usize>,
     /// PSO disturbance probability, 0 to 1 [default: 0.1].
     #[arg(long, value_name = "Q")]
     pub q: Option<f64>,
@@ -176,6 +180,7 @@ fn merged(flags: PlanOptions, spec: PlanOptions) -> PlanOptions {
         optimize_best,
         particles,
         generations,
+        patience,
         q,
         seed,
         weights,
@@ -306,6 +311,7 @@ pub fn job(spec: Option<&Path>, flags: PlanOptions) -> Result<Job, Failure> {
         optimize_best: o.optimize_best,
         particles: o.particles,
         generations: o.generations,
+        patience: o.patience,
         q: o.q,
         weights: o.weights.as_deref().map(parse_weights).transpose()?,
         init: o.init.as_deref().map(parse_init).transpose()?,

@@ -35,6 +35,10 @@ use crate::terrain::{
     Dem, ElevationGrid, Ground, LocalFrame, NoHeight, SourceGround, TerrainError,
 };
 
+/// How far the waypoint step keeps inside the clearance and the ceiling, metres: more
+/// than writing and reading back a mission file can move an altitude.
+const FILE_ROUNDING_M: f64 = 0.01;
+
 /// A DEM opened once: its heights in a local metric grid (what the planner works
 /// on), the frame that maps that grid to WGS84, and the ground missions are checked
 /// against.
@@ -236,7 +240,9 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
         [pts[2].0, pts[2].1],
         r.skeleton_alt_amsl_m,
         r.clearance_m,
-        r.ceiling_amsl_m,
+        // Below the waypoint step's own ceiling (see FILE_ROUNDING_M), so a curve at
+        // the ceiling is one the waypoint step may fly.
+        r.ceiling_amsl_m - 2.0 * FILE_ROUNDING_M,
         floor,
         // A multirotor may turn on the spot; the curve's curvature term needs a radius.
         r.aircraft.turn_radius_m.max(1.0),
@@ -360,8 +366,15 @@ pub fn mission_from_curve(
     let loiter_radius_m = r
         .loiter_radius_m
         .unwrap_or_else(|| default_loiter_radius_m(a));
+    // The waypoints are chosen a centimetre inside the limits: the file holds the
+    // home altitude to the millimetre and altitudes as float32, so what is read back
+    // and checked can differ from what was chosen by a fraction of a millimetre, and a
+    // waypoint placed exactly at the ceiling would fail the check by that much.
+    let mut inner = limits;
+    inner.clearance_m += FILE_ROUNDING_M;
+    inner.ceiling_amsl_m = limits.ceiling_amsl_m.map(|c| c - FILE_ROUNDING_M);
     let settings = WaypointSettings {
-        limits,
+        limits: inner,
         turn_radius_m: a.turn_radius_m,
         max_deviation_m: r.max_deviation_m,
         mode,

@@ -20,6 +20,9 @@ pub struct PlannerSettings {
     pub optimize_best: Option<usize>,
     pub particles: Option<usize>,
     pub generations: Option<usize>,
+    /// Generations without a better global best after which a swarm stops; 0 runs
+    /// every generation (the paper's fixed count).
+    pub patience: Option<usize>,
     /// Disturbance probability per particle and generation.
     pub q: Option<f64>,
     /// (w4 length, w5 turning).
@@ -38,6 +41,11 @@ impl PlannerSettings {
         req.optimize_best = self.optimize_best.unwrap_or(req.optimize_best);
         req.particles = self.particles.unwrap_or(req.particles);
         req.generations = self.generations.unwrap_or(req.generations);
+        req.patience = match self.patience {
+            Some(0) => None,
+            Some(n) => Some(n),
+            None => req.patience,
+        };
         req.q = self.q.unwrap_or(req.q);
         req.weights = self.weights.unwrap_or(req.weights);
         req.init = self.init.unwrap_or(req.init);
@@ -296,6 +304,7 @@ impl MissionRequest {
             ("optimize_best", p.optimize_best, 1, Self::MAX_CANDIDATES),
             ("particles", p.particles, 1, Self::MAX_PARTICLES),
             ("generations", p.generations, 1, Self::MAX_GENERATIONS),
+            ("patience", p.patience, 0, Self::MAX_GENERATIONS),
             ("order", p.order, 2, Self::MAX_ORDER),
         ];
         for (key, v, min, max) in sizes {

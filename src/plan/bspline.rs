@@ -68,7 +68,7 @@ impl BSpline {
         let k = self.order;
         let t = t.clamp(0.0, self.t_max());
         // Interior knots are the integers 1..t_max: the span index follows directly.
-        let s = (t.floor() as usize) + k - 1;
+        let s = (t as usize) + k - 1; // t >= 0: truncation is the floor
         s.min(n)
     }
 

@@ -99,6 +99,9 @@ pub struct PlanRequest {
     pub q: f64,
     pub c1: f64,
     pub c2: f64,
+    /// Stop a swarm after this many generations without a better global best; None
+    /// runs every generation (the paper's fixed count, as the paper benchmark does).
+    pub patience: Option<usize>,
     pub seed: u64,
     /// (w4 length, w5 turning).
     pub weights: (f64, f64),
@@ -140,6 +143,7 @@ impl PlanRequest {
             q: p.q,
             c1: p.c1,
             c2: p.c2,
+            patience: Some(DEFAULT_PATIENCE),
             seed: 0,
             weights: (0.8, 0.2),
             init: Init::Skeleton,
@@ -477,6 +481,12 @@ fn check_request(grid: &ElevationGrid, r: &PlanRequest) -> Result<(), PlanError>
 pub fn plan_route(grid: &ElevationGrid, req: &PlanRequest) -> Result<RouteLocal, PlanError> {
     plan_route_with_progress(grid, req, &|_, _| {})
 }
+
+/// Generations without improvement after which a swarm stops. Fine-tuning starts
+/// from a safe, string-pulled candidate that its disturbed copies seldom beat: on the
+/// shipped and corpus missions the global best, when it improves at all, improves
+/// within the first few generations, and the remaining ones cost half the plan.
+pub const DEFAULT_PATIENCE: usize = 6;
 
 const WHICH: [Which; 3] = [Which::Start, Which::Direction, Which::Goal];
 
@@ -893,6 +903,7 @@ fn plan_slices(
         q: req.q,
         c1: req.c1,
         c2: req.c2,
+        patience: req.patience,
     };
     let base_alt = slices[0];
     let swarms: Vec<Option<usize>> = match req.init {

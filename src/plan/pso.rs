@@ -26,6 +26,9 @@ pub struct PsoParams {
     pub q: f64,
     pub c1: f64,
     pub c2: f64,
+    /// Stop after this many generations in a row that do not improve the global
+    /// best (None: always run every generation, as the paper does).
+    pub patience: Option<usize>,
 }
 
 impl Default for PsoParams {
@@ -36,6 +39,7 @@ impl Default for PsoParams {
             q: 0.1,
             c1: 0.4,
             c2: 0.4,
+            patience: None,
         }
     }
 }
@@ -146,7 +150,15 @@ pub fn optimize_with_progress(
     let mut gbest = pbest[g].clone();
     let mut gcost = pcost[g];
     let mut convergence = vec![gcost.fitness];
-    for _ in 0..params.generations {
+    let mut stalled = 0usize;
+    for generation in 0..params.generations {
+        if params.patience.is_some_and(|p| stalled >= p) {
+            // The rest would only be counted, never run: report them done at once.
+            for _ in generation..params.generations {
+                on_generation();
+            }
+            break;
+        }
         for i in 0..pos.len() {
             if rng.random::<f64>() < params.q {
                 for d in 0..dim {
@@ -174,6 +186,9 @@ pub fn optimize_with_progress(
         if pcost[g].fitness < gcost.fitness {
             gcost = pcost[g];
             gbest = pbest[g].clone();
+            stalled = 0;
+        } else {
+            stalled += 1;
         }
         convergence.push(gcost.fitness);
         on_generation();

@@ -124,15 +124,18 @@ pub const SLICES: usize = 4;
 
 /// The skeleton altitudes to try, lowest first: `lowest` (the lowest altitude at which
 /// the mission's points are connected) raised by a small margin, so that the passage is
-/// more than a cell wide, then evenly up to 15 % of the band below the ceiling (a route
-/// at the ceiling itself would leave the waypoint step no room to climb for clearance).
+/// more than a cell wide, then evenly up to 3 % of the band below the ceiling. The
+/// shortest way round a massif often crosses passes that are open only just under the
+/// ceiling (on the corpus, a top slice at 15 % below it made routes up to 1.5x longer
+/// than OMPL's); the 3 % left is room for the waypoint step to climb where a straight
+/// leg needs more clearance than the curve.
 pub fn slice_altitudes_m(lowest_m: f64, ceiling_m: f64) -> Vec<f64> {
     let band = ceiling_m - lowest_m;
     if band <= 0.0 {
         return vec![lowest_m.min(ceiling_m)];
     }
     let lo = lowest_m + 0.1 * band;
-    let hi = ceiling_m - 0.15 * band;
+    let hi = ceiling_m - 0.03 * band;
     (0..SLICES)
         .map(|i| lo + (hi - lo) * i as f64 / (SLICES - 1) as f64)
         .collect()
@@ -171,7 +174,7 @@ mod tests {
         let s = slice_altitudes_m(1000.0, 2000.0);
         assert_eq!(s.len(), SLICES);
         assert!((s[0] - 1100.0).abs() < 1e-9);
-        assert!((s[SLICES - 1] - 1850.0).abs() < 1e-9);
+        assert!((s[SLICES - 1] - 1970.0).abs() < 1e-9);
         assert_eq!(slice_altitudes_m(2000.0, 2000.0), vec![2000.0]);
     }
 }

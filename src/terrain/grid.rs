@@ -248,7 +248,9 @@ fn axis_cell(u: f64, n: usize) -> (usize, f64) {
         return (0, 0.0);
     }
     let f = (u - 0.5).clamp(0.0, (n - 1) as f64);
-    let i = (f.floor() as usize).min(n - 2);
+    // f >= 0, so truncation is the floor (and no call into libm's floor, which the
+    // baseline x86-64 target has no instruction for: this is the planner's hot loop).
+    let i = (f as usize).min(n - 2);
     (i, f - i as f64)
 }
 

@@ -155,8 +155,8 @@ impl Lattice {
         if !(u >= 0.0 && v >= 0.0 && u <= umax && v <= vmax) {
             return None;
         }
-        let i = (u.floor() as usize).min(self.nx - 2);
-        let j = (v.floor() as usize).min(self.ny - 2);
+        let i = (u as usize).min(self.nx - 2);
+        let j = (v as usize).min(self.ny - 2);
         let (tx, ty) = (u - i as f64, v - j as f64);
         let n = |i: usize, j: usize| self.nodes[j * self.nx + i];
         let (a, b, c, d) = (n(i, j), n(i + 1, j), n(i, j + 1), n(i + 1, j + 1));
