@@ -187,3 +187,95 @@ fn the_spiral_mission_reads_back_the_same_flight_from_every_format() {
         assert!(c.ok(), "{f:?}: {:?}", c.problems);
     }
 }
+
+/// A 500 m plain with a 2500 m block (x 3.5..5.5 km, y -8.5..-3.5 km from the corner)
+/// between the start and the goal, above the 2000 m ceiling.
+fn block_terrain() -> Terrain {
+    let mut h = vec![500f32; N * N];
+    for r in 0..N {
+        let y = -(r as f64 + 0.5) * CELL;
+        for c in 0..N {
+            let x = (c as f64 + 0.5) * CELL;
+            if (3500.0..=5500.0).contains(&x) && (-8500.0..=-3500.0).contains(&y) {
+                h[r * N + c] = 2500.0;
+            }
+        }
+    }
+    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    Terrain::from_parts(grid, frame)
+}
+
+#[test]
+fn a_return_home_blocked_above_the_ceiling_flies_the_route_back_first() {
+    use mavplan::mission::build::EndAction;
+    let t = block_terrain();
+    let (sx, sy) = (X0 + 1500.0, Y0 - 8000.0);
+    let (gx, gy) = (X0 + 7500.0, Y0 - 8000.0);
+    let mut r = MissionRequest::new(
+        at(&t, sx, sy),
+        at(&t, sx, sy + 1000.0),
+        at(&t, gx, gy),
+        150.0,
+        2000.0,
+        VehicleKind::FixedWing,
+    );
+    r.firmware = Firmware::Px4;
+    r.frame = AltFrame::Relative;
+    r.end = EndAction::Rtl;
+    // Round the block at 1500 m: north 6.5 km, east 6 km, south 6.5 km to the goal.
+    let mut curve: Vec<[f64; 3]> = Vec::new();
+    let corners = [[sx, sy], [sx, Y0 - 1500.0], [gx, Y0 - 1500.0], [gx, gy]];
+    for w in corners.windows(2) {
+        let l = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        let n = (l / 15.0).ceil() as usize;
+        for j in 0..n {
+            let f = j as f64 / n as f64;
+            curve.push([
+                w[0][0] + f * (w[1][0] - w[0][0]),
+                w[0][1] + f * (w[1][1] - w[0][1]),
+                1500.0,
+            ]);
+        }
+    }
+    curve.push([gx, gy, 1500.0]);
+    let checked = mission_from_curve(&t, &r, &curve).unwrap();
+    assert!(checked.check.ok(), "{:?}", checked.check.problems);
+    // Straight home from the goal would need 2500 + 150 - 500 = 2150 m above home,
+    // 2650 m AMSL, over the ceiling. From the north-west of the route the line home
+    // runs over the plain: 150 m clearance above a 500 m plain from a 500 m home, and
+    // the parameter in whole metres with one to spare: 151 m.
+    assert_eq!(checked.rtl_alt_above_home_m, Some(151.0));
+    let m = &checked.mission;
+    assert_eq!(m.items.last().unwrap().command, cmd::NAV_RETURN_TO_LAUNCH);
+    let local = |i: &MissionItem| {
+        t.frame
+            .to_local(Wgs84::new(i.lat_deg(), i.lon_deg()).unwrap())
+            .unwrap()
+    };
+    // It turns round at the goal on a loiter-to-altitude circle ...
+    let goal_at = m
+        .items
+        .iter()
+        .position(|i| {
+            let p = local(i);
+            i.command == cmd::NAV_WAYPOINT && (p.0 - gx).hypot(p.1 - gy) < 1.0
+        })
+        .expect("the goal waypoint");
+    assert_eq!(m.items[goal_at + 1].command, cmd::NAV_LOITER_TO_ALT);
+    // ... and returns from a waypoint whose line home keeps west of the block (its
+    // 30 m margin and the 57 m circle at home included).
+    let last = m.items[m.items.len() - 2];
+    assert_eq!(last.command, cmd::NAV_WAYPOINT);
+    let from = local(&last);
+    assert!(from.0 < X0 + 3500.0 - 30.0, "returns from {from:?}");
+    assert!(
+        checked
+            .check
+            .notes
+            .iter()
+            .any(|n| n.contains("flies the route back")),
+        "{:?}",
+        checked.check.notes
+    );
+}

@@ -326,8 +326,9 @@ pub(crate) fn rtl_alt_needed(
             );
         }
     }
-    // Whole metres, rounded up, as the parameters are set.
-    Some((hi + ctx.limits.clearance_m - ctx.home.alt_amsl_m).ceil() + 1.0)
+    // Whole metres, rounded up (past float noise of a micrometre), as the parameters
+    // are set, and one more for the files' rounding.
+    Some((hi + ctx.limits.clearance_m - ctx.home.alt_amsl_m - 1e-6).ceil() + 1.0)
 }
 
 /// A return to launch that cannot fly straight home from the goal (unknown ground on

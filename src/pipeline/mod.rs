@@ -492,6 +492,7 @@ pub fn mission_from_curve(
         ctx.check(base)?
     };
     let mut back_along_route = false;
+    let straight_rtl = ctx.settings.rtl_alt_above_home_m;
     if !straight_home
         && let Some((c, _)) = climbout::returns_along_route(
             &mut ctx,
@@ -501,8 +502,13 @@ pub fn mission_from_curve(
             r.rtl_alt_above_home_m,
         )?
     {
-        chosen = c;
-        back_along_route = true;
+        // Kept when it does no worse than the straight return (which fails).
+        if c.check.problems.len() <= chosen.check.problems.len() {
+            chosen = c;
+            back_along_route = true;
+        } else {
+            ctx.settings.rtl_alt_above_home_m = straight_rtl;
+        }
     }
     let mut check = chosen.check;
     if back_along_route {
