@@ -32,8 +32,15 @@ fn main() {
     let total = t.elapsed().as_secs_f64();
     let s = r.times;
     println!(
-        "route Rainier: total {total:.3} s = free {:.4} + thinning {:.4} + graph {:.4} + candidates {:.4} + PSO {:.4} s (feasible {}, J_cost {:.4})",
-        s.free_s, s.thinning_s, s.graph_s, s.candidates_s, s.pso_s, r.feasible, r.cost.j_cost
+        "route Rainier: total {total:.3} s = slices {:.4} + free {:.4} + thinning {:.4} + graph {:.4} + candidates {:.4} + PSO {:.4} s (feasible {}, J_cost {:.4})",
+        s.slices_s,
+        s.free_s,
+        s.thinning_s,
+        s.graph_s,
+        s.candidates_s,
+        s.pso_s,
+        r.feasible,
+        r.cost.j_cost
     );
     let t = Instant::now();
     let m = plan_mission(&terrain, &req, &no_progress).expect("Rainier mission");

@@ -185,7 +185,9 @@ def main() -> None:
                     # `route` takes the spec itself, through the same conversion as
                     # `plan` (vehicle, margins and the planner's wider corridor).
                     cmd = [str(args.bin), "route", str(spec_path),
-                           "--init", init, "--seed", str(seed), "--out", str(rt)]
+                           "--init", init, "--seed", str(seed), "--out", str(rt),
+                           # The paper runs every generation; so does its comparison.
+                           "--patience", "0"]
                     rc, wall, so, se = timed(cmd)
                     run = dict(spec=spec_path.name, dem=dem, kind=spec_kind(spec_path),
                                variant="method", init=init, seed=seed, rc=rc,

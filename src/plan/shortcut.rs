@@ -45,15 +45,15 @@ pub fn in_sight(grid: &ElevationGrid, a: [f64; 3], b: [f64; 3], l: &SightLimits)
         return false;
     }
     let n = ((len / l.step_m).ceil() as usize).max(1);
-    for k in 0..=n {
+    let clear = |k: usize| {
         let u = k as f64 / n as f64;
         let (x, y, z) = (a[0] + u * dx, a[1] + u * dy, a[2] + u * (b[2] - a[2]));
-        match grid.corridor_max_m(x, y, dir, l.margin_m) {
-            Ok(g) if z - g >= l.clearance_m => {}
-            _ => return false,
-        }
-    }
-    true
+        matches!(grid.corridor_max_m(x, y, dir, l.margin_m), Ok(g) if z - g >= l.clearance_m)
+    };
+    // Every fourth probe first: most legs the search tries are out of sight, and a
+    // coarse pass finds the ground in the way sooner; a leg in sight costs the same.
+    const COARSE: usize = 4;
+    (0..=n).step_by(COARSE).all(clear) && (0..=n).filter(|k| k % COARSE != 0).all(clear)
 }
 
 /// Greedy line-of-sight shortcut of `pts`, keeping `pts[..=fixed]` (S and D) as they

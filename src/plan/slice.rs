@@ -9,25 +9,15 @@
 //! a cell is that cell's bottleneck. This is the limit that bisection on connectivity
 //! converges to, without the repeated floods.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-
 use crate::terrain::ElevationGrid;
 
-/// Order-preserving key of a finite f32 (for the heap).
-fn key(h: f32) -> u32 {
-    let b = h.to_bits();
-    if b & 0x8000_0000 != 0 {
-        !b
-    } else {
-        b | 0x8000_0000
-    }
-}
+/// Resolution of the flood's levels, metres: a bottleneck is found to within this.
+pub const BUCKET_M: f64 = 0.1;
 
 /// For each target (col, row), the lowest terrain height `b` such that the target is
 /// reached from `start` through cells no higher than `b` (8-connected, nodata cells are
 /// walls); `None` when no such way exists (unknown terrain in between) or a cell is
-/// nodata itself. The start's own height counts.
+/// nodata itself. The start's own height counts. Exact to [`BUCKET_M`] (never below).
 pub fn bottlenecks_m(
     grid: &ElevationGrid,
     start: (usize, usize),
@@ -64,11 +54,29 @@ pub fn bottleneck_paths(
     let mut want: Vec<usize> = targets.iter().map(|&(c, rr)| idx(c, rr)).collect();
     let mut left = want.len();
     let mut seen = vec![false; w * h];
-    let mut heap = BinaryHeap::new();
+    let Some((lo, hi)) = r.min_max_m() else {
+        return (out, bbox);
+    };
+    // A bucket queue on heights to BUCKET_M, in place of a binary heap: the flood pops
+    // every cell below the bottleneck, a million on a whole DEM, and a bucket costs
+    // O(1) where a heap costs log n. A cell's key is the flood level it is reached at,
+    // max(its height, the level of the cell it is reached from), so keys only rise and
+    // one pointer walks the buckets. Within a bucket the order is arbitrary, so the
+    // level found is the bottleneck or at most BUCKET_M above it.
+    let bucket = |h: f32| ((f64::from(h) - lo) / BUCKET_M).ceil().max(0.0) as usize;
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); bucket(hi as f32) + 1];
     seen[s] = true;
-    heap.push(Reverse((key(r.heights_m[s]), s)));
+    let mut cur = bucket(r.heights_m[s]);
+    buckets[cur].push(s as u32);
     let mut level = f32::NEG_INFINITY;
-    while let Some(Reverse((_, i))) = heap.pop() {
+    'flood: loop {
+        let i = loop {
+            match buckets[cur].pop() {
+                Some(i) => break i as usize,
+                None if cur + 1 < buckets.len() => cur += 1,
+                None => break 'flood,
+            }
+        };
         level = level.max(r.heights_m[i]);
         for (k, t) in want.iter_mut().enumerate() {
             if *t == i {
@@ -95,7 +103,7 @@ pub fn bottleneck_paths(
                 parent[j] = i as u32;
                 let hj = r.heights_m[j];
                 if !hj.is_nan() {
-                    heap.push(Reverse((key(hj), j)));
+                    buckets[bucket(hj).max(cur)].push(j as u32);
                 }
             }
         }
