@@ -223,7 +223,13 @@ fn point(s: Option<&String>, key: &str) -> Result<Wgs84, Failure> {
 fn read_spec(path: &Path) -> Result<PlanOptions, Failure> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", path.display())))?;
-    let mut spec: PlanOptions = toml::from_str(&text)
+    parse_spec(&text, path)
+}
+
+/// A spec's text, as read from `path`: its keys with paths made relative to the
+/// spec's folder.
+pub fn parse_spec(text: &str, path: &Path) -> Result<PlanOptions, Failure> {
+    let mut spec: PlanOptions = toml::from_str(text)
         .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", path.display())))?;
     let base = path.parent().unwrap_or(Path::new("."));
     spec.dem = spec.dem.map(|d| base.join(d));
@@ -252,6 +258,11 @@ pub fn job(spec: Option<&Path>, flags: PlanOptions) -> Result<Job, Failure> {
         Some(p) => read_spec(p)?,
         None => PlanOptions::default(),
     };
+    job_from(spec, flags)
+}
+
+/// [`job`] from a spec already parsed ([`parse_spec`]).
+pub fn job_from(spec: PlanOptions, flags: PlanOptions) -> Result<Job, Failure> {
     let o = merged(flags, spec);
     // Every required key that is missing, named at once.
     let missing: Vec<String> = [

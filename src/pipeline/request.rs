@@ -125,6 +125,9 @@ impl MissionRequest {
     /// the ones flown.
     pub const MAX_ACCEPTANCE_RADIUS_M: f64 = 500.0;
     pub const MAX_CRUISE_SPEED_M_S: f64 = 150.0;
+    /// Below walking pace no aircraft holds a route (and flight times become absurd:
+    /// a speed of 5e-324 m/s, which is above zero, made the summary's time infinite).
+    pub const MIN_CRUISE_SPEED_M_S: f64 = 0.5;
     /// Planner sizes: beyond these the work runs for hours or the memory runs out.
     pub const MAX_CANDIDATES: usize = 1_000;
     pub const MAX_PARTICLES: usize = 1_000;
@@ -174,8 +177,9 @@ impl MissionRequest {
             (
                 "cruise_speed",
                 a.cruise_speed_m_s,
-                "a speed above 0 and at most 150 m/s",
-                a.cruise_speed_m_s > 0.0 && a.cruise_speed_m_s <= Self::MAX_CRUISE_SPEED_M_S,
+                "a speed of 0.5 to 150 m/s",
+                (Self::MIN_CRUISE_SPEED_M_S..=Self::MAX_CRUISE_SPEED_M_S)
+                    .contains(&a.cruise_speed_m_s),
             ),
             (
                 "max_climb",
