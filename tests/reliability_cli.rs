@@ -496,3 +496,28 @@ fn a_geographic_dem_reaching_past_the_pole_is_refused() {
     assert_eq!(code, 3, "{out}{err}");
     assert!(err.contains("beyond the poles"), "{err}");
 }
+
+#[test]
+fn an_acceptance_radius_the_legs_cannot_hold_fails_the_check() {
+    // Item 2 (seq 2) stands 1000 m after the take-off point and 1500 m before item 3:
+    // the autopilot turns for item 3 as soon as it is param2 metres from item 2. Half
+    // the shorter leg (500 m) and the tool's own 500 m bound are what the check allows.
+    let dir = tempfile::tempdir().unwrap();
+    let dem = flat_dem(dir.path());
+    let with = |r: &str| {
+        let text = waypoints("500", "200")
+            .replace("2\t0\t3\t16\t0\t0\t", &format!("2\t0\t3\t16\t0\t{r}\t"));
+        assert!(text.contains(&format!("\t16\t0\t{r}\t")));
+        write(dir.path(), &format!("acc{r}.waypoints"), &text)
+    };
+    let (code, out, err) = check(&with("450"), &dem, &[]);
+    assert_eq!(code, 0, "{out}{err}");
+    for r in ["520", "1e9"] {
+        let (code, out, err) = check(&with(r), &dem, &[]);
+        assert_eq!(code, 4, "param2 {r}: {out}{err}");
+        assert!(
+            out.contains("acceptance radius") && out.contains("turns early"),
+            "{out}"
+        );
+    }
+}

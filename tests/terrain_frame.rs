@@ -173,3 +173,38 @@ fn warping_keeps_voids_unknown_and_known_terrain_known() {
         assert!((h - (999.5 + c)).abs() < 1.0, "{c},{r}: {h}");
     }
 }
+
+#[test]
+fn the_warped_size_is_known_before_warping() {
+    // A UTM zone 10 DEM of 100 x 50 oblong pixels, 30 m x 60 m: 3000 m square. It is
+    // warped (its pixels are not square) into its own zone at the mean pixel side,
+    // 45 m: ceil(3000 / 45) = 67 cells a side, 4489 in all, before any warping.
+    use gdal::DriverManager;
+    use gdal::spatial_ref::SpatialRef;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("oblong.tif");
+    let (w, h) = (100usize, 50usize);
+    {
+        let drv = DriverManager::get_driver_by_name("GTiff").unwrap();
+        let mut ds = drv.create_with_band_type::<f32, _>(&path, w, h, 1).unwrap();
+        ds.set_geo_transform(&[600_000.0, 30.0, 0.0, 5_200_000.0, 0.0, -60.0])
+            .unwrap();
+        ds.set_spatial_ref(&SpatialRef::from_epsg(32610).unwrap())
+            .unwrap();
+        let mut band = ds.rasterband(1).unwrap();
+        let mut buf = gdal::raster::Buffer::new((w, h), vec![500f32; w * h]);
+        band.write((0, 0), (w, h), &mut buf).unwrap();
+    }
+    let d = Dem::open(&path).unwrap();
+    let est = d.warped_pixels().unwrap();
+    assert_eq!(est, 4489.0);
+    // GDAL's own grid, aligned to whole cells, has at most one more row and column.
+    let (grid, _) = d.elevation_grid().unwrap();
+    let n = (grid.width() * grid.height()) as f64;
+    assert!(
+        (4489.0..=68.0 * 68.0).contains(&n),
+        "{} x {}",
+        grid.width(),
+        grid.height()
+    );
+}

@@ -86,6 +86,9 @@ pub enum ProblemKind {
     /// The home altitude is far from the DEM's height there, so every relative
     /// altitude is off by as much (`mavplan check --strict`).
     HomeOffTerrain,
+    /// A waypoint's acceptance radius is so large that the autopilot turns for the
+    /// next one well before it, off the path checked.
+    AcceptanceTooLarge,
 }
 
 /// One failed requirement, with where it happens (local metres).

@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use super::aircraft::Aircraft;
 use super::build::{BuildError, flown_route, to_path_points};
-use super::check::{CheckLimits, CheckReport, ProblemKind, check_loiter, check_path};
+use super::check::{CheckLimits, CheckReport, Problem, ProblemKind, check_loiter, check_path};
 use super::flight_path::{FlightPath, Part};
 use super::model::Mission;
 use crate::coords::Wgs84;
@@ -81,6 +81,60 @@ impl Serialize for MissionCheck {
     }
 }
 
+/// Waypoints whose acceptance radius (NAV_WAYPOINT param2) the legs beside them
+/// cannot hold. The autopilot counts a waypoint reached as soon as it is that close
+/// and turns for the next one, so a radius beyond half a leg (or beyond
+/// [`MissionRequest::MAX_ACCEPTANCE_RADIUS_M`]) cuts the corner by more than the
+/// turn the check models, over ground the check never looked at.
+///
+/// [`MissionRequest::MAX_ACCEPTANCE_RADIUS_M`]: crate::pipeline::MissionRequest::MAX_ACCEPTANCE_RADIUS_M
+fn acceptance_problems(
+    m: &Mission,
+    route: &super::build::FlownRoute,
+    local: &[(f64, f64)],
+) -> Vec<Problem> {
+    let max = crate::pipeline::MissionRequest::MAX_ACCEPTANCE_RADIUS_M;
+    let leg = |a: usize, b: usize| (local[b].0 - local[a].0).hypot(local[b].1 - local[a].1);
+    let mut out = Vec::new();
+    for (i, p) in route.points.iter().enumerate() {
+        let it = &m.items[p.item];
+        if it.command != super::cmd::NAV_WAYPOINT {
+            continue;
+        }
+        let r = f64::from(it.params[1]);
+        if !(r > 0.0) {
+            continue; // 0 or NaN: the autopilot's own default
+        }
+        let beside = [
+            (i > 0).then(|| leg(i - 1, i)),
+            (i + 1 < local.len()).then(|| leg(i, i + 1)),
+        ];
+        let shortest = beside
+            .into_iter()
+            .flatten()
+            .filter(|l| *l > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        if r > max || r > 0.5 * shortest {
+            out.push(Problem {
+                part: Part::Turn(i),
+                kind: ProblemKind::AcceptanceTooLarge,
+                message: format!(
+                    "an acceptance radius of {r:.0} m (param2) is more than {}: the autopilot \
+                     counts the waypoint reached that far before it and turns early, off the path \
+                     checked",
+                    if r > max {
+                        format!("the {max:.0} m this tool accepts")
+                    } else {
+                        format!("half the {shortest:.0} m leg beside it")
+                    }
+                ),
+                at_m: Some([local[i].0, local[i].1]),
+            });
+        }
+    }
+    out
+}
+
 /// Check a mission's flown path with `turn_radius_m` against the terrain.
 pub fn check_mission(
     m: &Mission,
@@ -99,6 +153,12 @@ pub fn check_mission(
         if let Some(r) = p.loiter_radius_m {
             check_loiter(&mut report, &fp, i, r, route.mode, grid, limits);
         }
+    }
+    for p in acceptance_problems(m, &route, &local) {
+        if let Some(pr) = report.parts.iter_mut().find(|r| r.part == p.part) {
+            pr.ok = false;
+        }
+        report.problems.push(p);
     }
     let to_geo = |at: Option<[f64; 2]>| -> Result<Option<Wgs84>, TerrainError> {
         at.map(|a| frame.to_wgs84(a[0], a[1])).transpose()

@@ -371,6 +371,7 @@ impl Dem {
         let frame = LocalFrame::utm_for(centre)?;
         let [px, py] = self.pixel_size_m()?;
         let cell_m = 0.5 * (px + py);
+        self.check_warp_size(cell_m)?;
         let raster = self.warp_to(&frame, cell_m)?;
         Ok((ElevationGrid { raster }, frame))
     }
@@ -398,6 +399,61 @@ impl Dem {
             px.min(py),
         )
         .map(Some)
+    }
+
+    /// How many cells the warped grid ([`Dem::elevation_grid`]) will have: the
+    /// DEM's footprint in the local frame (its outline, 16 points a side, through OSR)
+    /// at the warp's cell size. A DEM used on its own grid keeps its own pixel count.
+    pub fn warped_pixels(&self) -> Result<f64, TerrainError> {
+        let r = &self.raster;
+        if self.is_local_grid() {
+            return Ok((r.width * r.height) as f64);
+        }
+        let frame = LocalFrame::utm_for(self.centre_wgs84()?)?;
+        let [px, py] = self.pixel_size_m()?;
+        let cell_m = 0.5 * (px + py);
+        let n = 16;
+        let (w, h) = (r.width as f64, r.height as f64);
+        let mut outline = Vec::with_capacity(4 * n);
+        for k in 0..n {
+            let t = k as f64 / n as f64;
+            for (u, v) in [
+                (t * w, 0.0),
+                (w, t * h),
+                ((1.0 - t) * w, h),
+                (0.0, (1.0 - t) * h),
+            ] {
+                outline.push((r.x0 + u * r.dx, r.y0 - v * r.dy));
+            }
+        }
+        let local = frame.to_local_many(&self.xf.to_wgs84_many(&outline)?)?;
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for (x, y) in local {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+        Ok(((x1 - x0) / cell_m).ceil() * ((y1 - y0) / cell_m).ceil())
+    }
+
+    /// Refuse before warping when the warped grid would hold more than
+    /// [`MAX_DEM_PIXELS`]: a DEM's footprint in the local frame can hold more cells
+    /// than the DEM has pixels (a DEM far from its UTM zone's central meridian, whose
+    /// footprint turns and so fills less of its bounding box).
+    fn check_warp_size(&self, cell_m: f64) -> Result<(), TerrainError> {
+        let pixels = self.warped_pixels()?;
+        if !(pixels <= MAX_DEM_PIXELS as f64) {
+            return Err(TerrainError::Refused {
+                path: self.path.display().to_string(),
+                reason: format!(
+                    "in its local metric frame at {cell_m:.1} m cells it would be about {:.0} \
+                     million pixels, more than the {} million this tool warps: crop it to the \
+                     mission area (gdal_translate -projwin WEST NORTH EAST SOUTH) or coarsen it \
+                     (gdalwarp -tr XRES YRES)",
+                    pixels / 1e6,
+                    MAX_DEM_PIXELS / 1_000_000
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Whether the DEM is used on its own grid: projected in metres, square pixels.
