@@ -102,7 +102,7 @@ fn acceptance_problems(
             continue;
         }
         let r = f64::from(it.params[1]);
-        if !(r > 0.0) {
+        if r.is_nan() || r <= 0.0 {
             continue; // 0 or NaN: the autopilot's own default
         }
         let beside = [

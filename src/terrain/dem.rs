@@ -440,7 +440,7 @@ impl Dem {
     /// footprint turns and so fills less of its bounding box).
     fn check_warp_size(&self, cell_m: f64) -> Result<(), TerrainError> {
         let pixels = self.warped_pixels()?;
-        if !(pixels <= MAX_DEM_PIXELS as f64) {
+        if pixels.is_nan() || pixels > MAX_DEM_PIXELS as f64 {
             return Err(TerrainError::Refused {
                 path: self.path.display().to_string(),
                 reason: format!(
