@@ -31,6 +31,17 @@ pub fn failure(e: MissionError) -> Failure {
     Failure::new(Exit::from(e.kind()), e)
 }
 
+/// Open a DEM with a spinner on a terminal (a DEM near the size limit takes tens of
+/// seconds to read and warp; indicatif draws nothing when stderr is not a terminal).
+pub fn open_terrain(path: &std::path::Path) -> Result<Terrain, crate::error::Failure> {
+    let spin = indicatif::ProgressBar::new_spinner();
+    spin.set_message(format!("loading {}", path.display()));
+    spin.enable_steady_tick(std::time::Duration::from_millis(120));
+    let t = Terrain::open(path);
+    spin.finish_and_clear();
+    t.or_exit(Exit::BadInput)
+}
+
 /// The swarm's progress bar, drawn on a terminal only (indicatif hides it otherwise).
 pub fn pso_bar() -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(0);
@@ -44,7 +55,7 @@ pub fn pso_bar() -> indicatif::ProgressBar {
 pub fn run(a: PlanCmdArgs) -> CliResult {
     let job = job(a.spec.as_deref(), a.opts)?;
     let name = &job.name;
-    let terrain = Terrain::open(&job.dem).or_exit(Exit::BadInput)?;
+    let terrain = open_terrain(&job.dem)?;
     let bar = pso_bar();
     let result = plan_mission(&terrain, &job.request, &|done, total| {
         bar.set_length(total as u64);

@@ -8,8 +8,8 @@ use clap::Args;
 
 use super::plan::{failure, pso_bar};
 use super::spec::{PlanOptions, job};
-use crate::error::{CliResult, Exit, Failure, OrExit};
-use crate::pipeline::{Terrain, plan_route_on};
+use crate::error::{CliResult, Exit, Failure};
+use crate::pipeline::plan_route_on;
 
 #[derive(Debug, Args)]
 pub struct RouteArgs {
@@ -24,7 +24,7 @@ pub struct RouteArgs {
 
 pub fn run(a: RouteArgs) -> CliResult {
     let job = job(a.spec.as_deref(), a.opts)?;
-    let terrain = Terrain::open(&job.dem).or_exit(Exit::BadInput)?;
+    let terrain = super::plan::open_terrain(&job.dem)?;
     let bar = pso_bar();
     let result = plan_route_on(&terrain, &job.request, &|done, total| {
         bar.set_length(total as u64);
