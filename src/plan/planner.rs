@@ -927,10 +927,13 @@ fn plan_slices(
                 req.seed ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
             );
             let alt = c.map_or(base_alt, |c| scored[c].0.skeleton_alt_amsl_m);
-            // The swarm scores its particles on samples two cells apart (a quarter of
-            // the work); the winner is scored again at half a cell below, and the safe
-            // candidate stands if the winner fails there.
-            let problem = problem_at(alt, 4.0 * fine_step);
+            // The swarm scores its particles on samples a cell apart (half the work);
+            // the winner is scored again at half a cell below, and the safe candidate
+            // stands if the winner fails there. (Two cells apart is faster, but chords
+            // that long smooth the slopes: on the 5 m Christmas Island DEM the swarm
+            // then settles on curves too steep at half a cell, and three corpus
+            // missions with no feasible candidate were refused.)
+            let problem = problem_at(alt, 2.0 * fine_step);
             let init = match (req.init, c) {
                 (Init::Skeleton, Some(c)) => {
                     pso::swarm_near(&scored[c].1, req.particles, problem.disturb_m, &mut rng)

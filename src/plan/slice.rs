@@ -9,15 +9,25 @@
 //! a cell is that cell's bottleneck. This is the limit that bisection on connectivity
 //! converges to, without the repeated floods.
 
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
 use crate::terrain::ElevationGrid;
 
-/// Resolution of the flood's levels, metres: a bottleneck is found to within this.
-pub const BUCKET_M: f64 = 0.1;
+/// Order-preserving key of a finite f32 (for the heap).
+fn key(h: f32) -> u32 {
+    let b = h.to_bits();
+    if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
 
 /// For each target (col, row), the lowest terrain height `b` such that the target is
 /// reached from `start` through cells no higher than `b` (8-connected, nodata cells are
 /// walls); `None` when no such way exists (unknown terrain in between) or a cell is
-/// nodata itself. The start's own height counts. Exact to [`BUCKET_M`] (never below).
+/// nodata itself. The start's own height counts.
 pub fn bottlenecks_m(
     grid: &ElevationGrid,
     start: (usize, usize),
@@ -54,29 +64,16 @@ pub fn bottleneck_paths(
     let mut want: Vec<usize> = targets.iter().map(|&(c, rr)| idx(c, rr)).collect();
     let mut left = want.len();
     let mut seen = vec![false; w * h];
-    let Some((lo, hi)) = r.min_max_m() else {
-        return (out, bbox);
-    };
-    // A bucket queue on heights to BUCKET_M, in place of a binary heap: the flood pops
-    // every cell below the bottleneck, a million on a whole DEM, and a bucket costs
-    // O(1) where a heap costs log n. A cell's key is the flood level it is reached at,
-    // max(its height, the level of the cell it is reached from), so keys only rise and
-    // one pointer walks the buckets. Within a bucket the order is arbitrary, so the
-    // level found is the bottleneck or at most BUCKET_M above it.
-    let bucket = |h: f32| ((f64::from(h) - lo) / BUCKET_M).ceil().max(0.0) as usize;
-    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); bucket(hi as f32) + 1];
+    let mut heap = BinaryHeap::new();
     seen[s] = true;
-    let mut cur = bucket(r.heights_m[s]);
-    buckets[cur].push(s as u32);
+    // Key and cell packed in one u64 (key in the high half, so the order is the
+    // pair's): half the bytes of a (u32, usize) pair, which is what the flood over a
+    // whole DEM spends its time on.
+    let pack = |h: f32, i: usize| (u64::from(key(h)) << 32) | i as u64;
+    heap.push(Reverse(pack(r.heights_m[s], s)));
     let mut level = f32::NEG_INFINITY;
-    'flood: loop {
-        let i = loop {
-            match buckets[cur].pop() {
-                Some(i) => break i as usize,
-                None if cur + 1 < buckets.len() => cur += 1,
-                None => break 'flood,
-            }
-        };
+    while let Some(Reverse(packed)) = heap.pop() {
+        let i = (packed & 0xFFFF_FFFF) as usize;
         level = level.max(r.heights_m[i]);
         for (k, t) in want.iter_mut().enumerate() {
             if *t == i {
@@ -103,7 +100,7 @@ pub fn bottleneck_paths(
                 parent[j] = i as u32;
                 let hj = r.heights_m[j];
                 if !hj.is_nan() {
-                    buckets[bucket(hj).max(cur)].push(j as u32);
+                    heap.push(Reverse(pack(hj, j)));
                 }
             }
         }
