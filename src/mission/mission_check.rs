@@ -5,8 +5,10 @@ use serde::Serialize;
 
 use super::aircraft::Aircraft;
 use super::build::{BuildError, default_loiter_radius_m};
-use super::check::{CheckLimits, CheckReport, ProblemKind};
-use super::flight::{FlightError, FlightPart, FlightSettings, build_flight, check_flight};
+use super::check::{CheckLimits, CheckReport, Problem, ProblemKind};
+use super::flight::{
+    Flight, FlightError, FlightPart, FlightSettings, Piece, build_flight, check_flight,
+};
 use super::model::Mission;
 use crate::coords::Wgs84;
 use crate::terrain::{Ground, LocalFrame, TerrainError};
@@ -81,6 +83,67 @@ impl Serialize for MissionCheck {
     }
 }
 
+/// Waypoints whose acceptance radius (NAV_WAYPOINT param2) the legs beside them
+/// cannot hold. The autopilot counts a waypoint reached as soon as it is that close
+/// and turns for the next one, so a radius beyond half a leg (or beyond
+/// [`MissionRequest::MAX_ACCEPTANCE_RADIUS_M`]) cuts the corner by more than the
+/// turn the check models, over ground the check never looked at. The legs are those
+/// flown beside the waypoint in the whole flight (to the top of a take-off, or to where
+/// a helix is joined, included).
+///
+/// [`MissionRequest::MAX_ACCEPTANCE_RADIUS_M`]: crate::pipeline::MissionRequest::MAX_ACCEPTANCE_RADIUS_M
+fn acceptance_problems(m: &Mission, f: &Flight) -> Vec<Problem<FlightPart>> {
+    let max = crate::pipeline::MissionRequest::MAX_ACCEPTANCE_RADIUS_M;
+    let leg = |a: usize, b: usize| {
+        let (p, q) = (f.points[a], f.points[b]);
+        (q.x_m - p.x_m).hypot(q.y_m - p.y_m)
+    };
+    let mut out = Vec::new();
+    for piece in &f.pieces {
+        let Piece::Route { first, last } = *piece else {
+            continue;
+        };
+        for i in first..=last {
+            let p = f.points[i];
+            let it = &m.items[p.item];
+            if it.command != super::cmd::NAV_WAYPOINT {
+                continue;
+            }
+            let r = f64::from(it.params[1]);
+            if r.is_nan() || r <= 0.0 {
+                continue; // 0 or NaN: the autopilot's own default
+            }
+            let beside = [
+                (i > first).then(|| leg(i - 1, i)),
+                (i < last).then(|| leg(i, i + 1)),
+            ];
+            let shortest = beside
+                .into_iter()
+                .flatten()
+                .filter(|l| *l > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            if r > max || r > 0.5 * shortest {
+                out.push(Problem {
+                    part: FlightPart::Turn(i),
+                    kind: ProblemKind::AcceptanceTooLarge,
+                    message: format!(
+                        "an acceptance radius of {r:.0} m (param2) is more than {}: the autopilot \
+                         counts the waypoint reached that far before it and turns early, off the \
+                         path checked",
+                        if r > max {
+                            format!("the {max:.0} m this tool accepts")
+                        } else {
+                            format!("half the {shortest:.0} m leg beside it")
+                        }
+                    ),
+                    at_m: Some([p.x_m, p.y_m]),
+                });
+            }
+        }
+    }
+    out
+}
+
 /// Check a mission's whole flight with `turn_radius_m` against the terrain, assuming
 /// the aircraft's own climb and descent (or the limits', when given) and no RTL altitude.
 pub fn check_mission(
@@ -115,7 +178,13 @@ pub fn check_mission_with(
         FlightError::Mission(b) => MissionCheckError::Mission(b),
         FlightError::Terrain(t) => MissionCheckError::Terrain(t),
     })?;
-    let report = check_flight(&flight, grid, limits);
+    let mut report = check_flight(&flight, grid, limits);
+    for p in acceptance_problems(m, &flight) {
+        if let Some(pr) = report.parts.iter_mut().find(|r| r.part == p.part) {
+            pr.ok = false;
+        }
+        report.problems.push(p);
+    }
     let to_geo = |at: Option<[f64; 2]>| -> Result<Option<Wgs84>, TerrainError> {
         at.map(|a| frame.to_wgs84(a[0], a[1])).transpose()
     };
