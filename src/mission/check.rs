@@ -210,7 +210,13 @@ pub fn check_path(
         let pr = &mut parts[idx];
         let radius = match s.part {
             Part::Leg(_) => None,
-            Part::Turn(_) | Part::Loiter(_) => Some(path.turn_radius_m),
+            Part::Turn(wp) => Some(
+                path.turns
+                    .iter()
+                    .find(|t| t.waypoint == wp)
+                    .map_or(path.turn_radius_m, |t| t.radius_m),
+            ),
+            Part::Loiter(_) => Some(path.turn_radius_m),
         };
         // Following the terrain, the aircraft's altitude follows the ground along the
         // track, so only the ground across it (exactly) is held against the sample.

@@ -36,6 +36,9 @@ pub struct Turn {
     pub angle_deg: f64,
     /// Distance before and after the waypoint at which the arc starts and ends.
     pub tangent_m: f64,
+    /// Radius of the arc flown: the turn radius, or less where a vehicle that may turn
+    /// tighter does so ([`FlightPath::tightening`]).
+    pub radius_m: f64,
     /// Whether the arc fits: it starts after the previous turn ends and ends before
     /// the next one starts.
     pub fits: bool,
@@ -116,6 +119,7 @@ impl FlightPath {
                 waypoint: i,
                 angle_deg: theta.to_degrees(),
                 tangent_m,
+                radius_m: turn_radius_m,
                 fits: true,
             });
         }
@@ -144,6 +148,53 @@ impl FlightPath {
         }
     }
 
+    /// The path a vehicle that may turn tighter than `turn_radius_m` flies (a
+    /// multirotor slows down for a corner instead of overshooting it): a turn whose
+    /// fillet does not fit between its legs is flown on the largest arc that does,
+    /// sharing a leg evenly with a neighbour that does not fit either; a reversal
+    /// stops and turns on the spot. Turns that fit keep the turn radius.
+    pub fn tightening(points: Vec<PathPoint>, turn_radius_m: f64) -> FlightPath {
+        let mut fp = FlightPath::new(points, turn_radius_m);
+        let fixed: Vec<Option<f64>> = fp
+            .turns
+            .iter()
+            .map(|t| t.fits.then_some(t.tangent_m))
+            .collect();
+        // What a neighbour at waypoint `wp` takes of the leg shared with it: all of its
+        // tangent when it fits, half the leg when it does not (both shrink), nothing
+        // when there is no turn there.
+        let taken = |wp: usize, leg: f64| {
+            fp.turns
+                .iter()
+                .position(|t| t.waypoint == wp)
+                .map_or(0.0, |k| fixed[k].unwrap_or(0.5 * leg))
+        };
+        let mut shrunk = Vec::new();
+        for t in fp.turns.iter().filter(|t| !t.fits) {
+            let i = t.waypoint;
+            let (before, after) = (fp.leg_len_m[i - 1], fp.leg_len_m[i]);
+            let room = (before - taken(i - 1, before))
+                .min(after - taken(i + 1, after))
+                .max(0.0);
+            let half = (0.5 * t.angle_deg.to_radians()).tan();
+            let (tangent, radius) = if half.is_finite() && half > 1e-9 && t.tangent_m.is_finite() {
+                let tangent = t.tangent_m.min(room);
+                (tangent, tangent / half)
+            } else {
+                (0.0, 0.0) // a reversal: stop, turn, go back
+            };
+            shrunk.push((i, tangent, radius));
+        }
+        for (i, tangent, radius) in shrunk {
+            if let Some(t) = fp.turns.iter_mut().find(|t| t.waypoint == i) {
+                t.tangent_m = tangent;
+                t.radius_m = radius;
+                t.fits = true;
+            }
+        }
+        fp
+    }
+
     /// Total horizontal length of the flown path (legs shortened by the arcs, plus the
     /// arcs), in metres.
     pub fn flown_length_m(&self) -> f64 {
@@ -151,7 +202,7 @@ impl FlightPath {
         for t in &self.turns {
             if t.fits {
                 let theta = t.angle_deg.to_radians();
-                l += self.turn_radius_m * theta - 2.0 * t.tangent_m;
+                l += t.radius_m * theta - 2.0 * t.tangent_m;
             }
         }
         l
@@ -228,7 +279,7 @@ impl FlightPath {
         let Some(t) = self.turns.iter().find(|t| t.waypoint == wp) else {
             return;
         };
-        if !t.fits || t.tangent_m <= 0.0 || self.turn_radius_m <= 0.0 {
+        if !t.fits || t.tangent_m <= 0.0 || t.radius_m <= 0.0 {
             return;
         }
         let w = xy(&self.points[wp]);
@@ -237,7 +288,7 @@ impl FlightPath {
         let left = u[0] * v[1] - u[1] * v[0] > 0.0;
         // Normal from the arc's start towards its centre, on the inside of the turn.
         let nrm = if left { [-u[1], u[0]] } else { [u[1], -u[0]] };
-        let r = self.turn_radius_m;
+        let r = t.radius_m;
         let t1 = [w[0] - u[0] * t.tangent_m, w[1] - u[1] * t.tangent_m];
         let c = [t1[0] + nrm[0] * r, t1[1] + nrm[1] * r];
         let theta = t.angle_deg.to_radians();
@@ -286,6 +337,40 @@ mod tests {
             y_m: y,
             alt_m: alt,
         }
+    }
+
+    #[test]
+    fn a_multirotor_flies_a_corner_that_does_not_fit_tighter() {
+        // East 100 m, then north 40 m, R = 100 m: the 90° fillet needs 100 m of each
+        // leg (R tan 45°), the second leg has 40. A fixed wing cannot fly it; a
+        // multirotor turns on the largest arc that fits: tangent 40 m, radius 40 m.
+        let pts = vec![p(0.0, 0.0, 0.0), p(100.0, 0.0, 0.0), p(100.0, 40.0, 0.0)];
+        let fixed = FlightPath::new(pts.clone(), 100.0);
+        assert!(!fixed.turns[0].fits);
+        let multi = FlightPath::tightening(pts, 100.0);
+        let t = multi.turns[0];
+        assert!(t.fits);
+        assert!(
+            (t.tangent_m - 40.0).abs() < 1e-9 && (t.radius_m - 40.0).abs() < 1e-9,
+            "{t:?}"
+        );
+        // Every arc sample is 40 m from the arc's centre (60, 40).
+        let arc: Vec<_> = multi
+            .samples(1.0)
+            .into_iter()
+            .filter(|s| s.part == Part::Turn(1))
+            .collect();
+        assert!(!arc.is_empty());
+        for s in arc {
+            assert!(((s.x_m - 60.0).hypot(s.y_m - 40.0) - 40.0).abs() < 1e-6);
+        }
+        // A reversal stops and turns on the spot: nothing cut, nothing sampled as an arc.
+        let back = FlightPath::tightening(
+            vec![p(0.0, 0.0, 0.0), p(100.0, 0.0, 0.0), p(0.0, 0.0, 0.0)],
+            100.0,
+        );
+        assert!(back.turns[0].fits && back.turns[0].tangent_m == 0.0);
+        assert!((back.flown_length_m() - 200.0).abs() < 1e-9);
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use serde::Serialize;
 
 use super::aircraft::Aircraft;
+use super::aircraft::VehicleKind;
 use super::build::{BuildError, flown_route, to_path_points};
 use super::check::{CheckLimits, CheckReport, Problem, ProblemKind, check_loiter, check_path};
 use super::flight_path::{FlightPath, Part};
@@ -147,7 +148,12 @@ pub fn check_mission(
     let route = flown_route(m, aircraft)?;
     let local = frame.to_local_many(&route.points.iter().map(|p| p.pos).collect::<Vec<_>>())?;
     let pts = to_path_points(&route, &local);
-    let fp = FlightPath::new(pts, turn_radius_m);
+    // A multirotor slows down for a corner its fillet does not fit and flies it
+    // tighter; a fixed wing cannot.
+    let fp = match aircraft.kind {
+        VehicleKind::Multirotor => FlightPath::tightening(pts, turn_radius_m),
+        VehicleKind::FixedWing => FlightPath::new(pts, turn_radius_m),
+    };
     let mut report = check_path(&fp, route.mode, grid, limits);
     for (i, p) in route.points.iter().enumerate() {
         if let Some(r) = p.loiter_radius_m {

@@ -30,6 +30,9 @@ pub struct WaypointSettings {
     /// Radius of the loiter circle flown around the last waypoint, if the mission ends
     /// in one: the circle must keep the clearance too.
     pub goal_loiter_radius_m: Option<f64>,
+    /// The vehicle flies a corner whose fillet does not fit on a tighter arc (a
+    /// multirotor), as the mission check models it ([`FlightPath::tightening`]).
+    pub tighten_turns: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -224,7 +227,11 @@ fn repair(
                 ),
             });
         }
-        let fp = FlightPath::new(wps.clone(), s.turn_radius_m);
+        let fp = if s.tighten_turns {
+            FlightPath::tightening(wps.clone(), s.turn_radius_m)
+        } else {
+            FlightPath::new(wps.clone(), s.turn_radius_m)
+        };
         let mut r = check_path(&fp, s.mode, grid, &s.limits);
         if let Some(radius) = s.goal_loiter_radius_m {
             check_loiter(&mut r, &fp, wps.len() - 1, radius, s.mode, grid, &s.limits);
@@ -383,6 +390,7 @@ mod tests {
             max_deviation_m: 30.0,
             mode: AltMode::Amsl,
             goal_loiter_radius_m: None,
+            tighten_turns: false,
         }
     }
 

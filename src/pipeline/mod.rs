@@ -29,7 +29,7 @@ use crate::mission::check::CheckLimits;
 use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission};
 use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
-use crate::mission::{AltFrame, Home, Mission};
+use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
 use crate::terrain::{
     Dem, ElevationGrid, Ground, LocalFrame, NoHeight, SourceGround, TerrainError,
@@ -382,6 +382,7 @@ pub fn mission_from_curve(
             EndAction::Loiter => loiter_radius_flown_m(a, loiter_radius_m),
             EndAction::Land | EndAction::Rtl => None,
         },
+        tighten_turns: a.kind == VehicleKind::Multirotor,
     };
     let wps_local = curve_to_waypoints(&curve, grid, &settings).map_err(|e| {
         let at = match &e {
