@@ -65,6 +65,12 @@ fn mission(dir: &Path, name: &str, pts: &[(f64, f64, f64)]) -> std::path::PathBu
 }
 
 fn check(file: &Path, dem: &Path, radius: &str) -> (i32, String, String) {
+    // Vertical take-off (and radius 0 allowed): these cases are about the legs and
+    // turns after it.
+    check_as(file, dem, radius, &["--vehicle", "multirotor"])
+}
+
+fn check_as(file: &Path, dem: &Path, radius: &str, vehicle: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_mavplan"))
         .arg("check")
         .arg(file)
@@ -77,11 +83,8 @@ fn check(file: &Path, dem: &Path, radius: &str) -> (i32, String, String) {
             radius,
             "--lateral-margin",
             "0",
-            // Vertical take-off (and radius 0 allowed): these cases are about the legs
-            // and turns after it.
-            "--vehicle",
-            "multirotor",
         ])
+        .args(vehicle)
         .output()
         .unwrap();
     (
@@ -129,7 +132,18 @@ fn a_hairpin_too_tight_for_the_turn_radius_fails_its_turn() {
         (500.0, 1600.0, 400.0),
     ];
     let m = mission(dir.path(), "hairpin.waypoints", &pts);
-    let (code, stdout, stderr) = check(&m, &dem, "300");
+    // A fixed wing cannot fly it. (Its take-off, at an 89° climb limit, is a 7 m line:
+    // the case is about the turn after it. A multirotor would slow down and turn
+    // tighter.)
+    let fixed_wing = [
+        "--vehicle",
+        "fixed-wing",
+        "--max-climb",
+        "89",
+        "--max-descent",
+        "89",
+    ];
+    let (code, stdout, stderr) = check_as(&m, &dem, "300", &fixed_wing);
     assert_eq!(code, 4, "{stdout}{stderr}");
     assert!(stderr.contains("turn at item 1"), "{stderr}");
     // A multirotor stopping at the waypoint (radius 0) flies it.

@@ -478,14 +478,14 @@ pub fn geometry_problems(path: &FlightPath, mode: AltMode, limits: &CheckLimits)
         // (r θ against 2 r tan(θ/2)) but changes altitude as they do, so it climbs or
         // descends steeper than either leg: by up to 27% at a right angle.
         for t in &path.turns {
-            if !t.fits || t.tangent_m <= 0.0 || path.turn_radius_m <= 0.0 {
+            if !t.fits || t.tangent_m <= 0.0 || t.radius_m <= 0.0 {
                 continue;
             }
             let theta = t.angle_deg.to_radians();
             if theta < 1e-9 {
                 continue;
             }
-            let squeeze = 2.0 * t.tangent_m / (path.turn_radius_m * theta);
+            let squeeze = 2.0 * t.tangent_m / (t.radius_m * theta);
             let w = t.waypoint;
             for i in [w - 1, w] {
                 let l = path.leg_len_m[i];
@@ -534,7 +534,13 @@ pub fn path_probes(
         .map(|(k, s)| {
             let radius = match s.part {
                 Part::Leg(_) => None,
-                Part::Turn(_) | Part::Loiter(_) => Some(path.turn_radius_m),
+                Part::Turn(wp) => Some(
+                    path.turns
+                        .iter()
+                        .find(|t| t.waypoint == wp)
+                        .map_or(path.turn_radius_m, |t| t.radius_m),
+                ),
+                Part::Loiter(_) => Some(path.turn_radius_m),
             };
             // Following the terrain, the aircraft's altitude follows the ground along
             // the track, so only the ground across it (exactly) is held against the

@@ -673,19 +673,23 @@ pub enum FlightError {
 }
 
 impl Flight {
-    /// The en-route path through flown points `first..=last`.
+    /// The en-route path through flown points `first..=last`: a multirotor slows
+    /// down for a corner its fillet does not fit and flies it tighter
+    /// ([`FlightPath::tightening`]); a fixed wing cannot.
     pub fn route_path(&self, first: usize, last: usize) -> FlightPath {
-        FlightPath::new(
-            self.points[first..=last]
-                .iter()
-                .map(|p| PathPoint {
-                    x_m: p.x_m,
-                    y_m: p.y_m,
-                    alt_m: p.alt_m,
-                })
-                .collect(),
-            self.turn_radius_m,
-        )
+        let pts: Vec<PathPoint> = self.points[first..=last]
+            .iter()
+            .map(|p| PathPoint {
+                x_m: p.x_m,
+                y_m: p.y_m,
+                alt_m: p.alt_m,
+            })
+            .collect();
+        if self.fixed_wing {
+            FlightPath::new(pts, self.turn_radius_m)
+        } else {
+            FlightPath::tightening(pts, self.turn_radius_m)
+        }
     }
 
     /// The horizontal length flown (loiter circles at the end not counted).

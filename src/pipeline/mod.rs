@@ -394,6 +394,7 @@ pub fn mission_from_curve(
             EndAction::Loiter => loiter_radius_flown_m(a, loiter_radius_m),
             EndAction::Land | EndAction::Rtl => None,
         },
+        tighten_turns: a.kind == VehicleKind::Multirotor,
     };
     let wps_local = curve_to_waypoints(&curve, grid, &settings).map_err(|e| {
         let at = match &e {
