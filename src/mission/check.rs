@@ -476,9 +476,15 @@ pub fn geometry_problems(path: &FlightPath, mode: AltMode, limits: &CheckLimits)
         }
         // A turn arc is shorter than the stretch of the two legs it replaces
         // (r θ against 2 r tan(θ/2)) but changes altitude as they do, so it climbs or
-        // descends steeper than either leg: by up to 27% at a right angle.
+        // descends steeper than either leg: by up to 27% at a right angle. A corner
+        // flown tighter than the turn radius (a multirotor's) is flown slowing down,
+        // climbing as the vehicle can at low speed: only full-radius arcs count.
         for t in &path.turns {
-            if !t.fits || t.tangent_m <= 0.0 || t.radius_m <= 0.0 {
+            if !t.fits
+                || t.tangent_m <= 0.0
+                || t.radius_m <= 0.0
+                || t.radius_m < path.turn_radius_m - 1e-9
+            {
                 continue;
             }
             let theta = t.angle_deg.to_radians();

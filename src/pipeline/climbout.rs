@@ -333,9 +333,9 @@ pub(crate) fn rtl_alt_needed(
 
 /// A return to launch that cannot fly straight home from the goal (unknown ground on
 /// the line, or ground that needs an RTL altitude above the ceiling) first flies the
-/// route back: it turns round at the goal (on a loiter-to-altitude circle of the turn
-/// radius tangent to the last leg, held at the goal's altitude, left when heading
-/// back; a multirotor that turns on the spot just turns), flies
+/// route back: it turns round at the goal (a fixed wing on a loiter-to-altitude circle
+/// of its turn radius tangent to the last leg, held at the goal's altitude, left when
+/// heading back; a multirotor on the spot), flies
 /// the route's waypoints in reverse to the first one from which the line home clears
 /// the ground under the ceiling (and under `rtl_alt_m`, when the operator set it), and
 /// returns from there. The nearest such waypoint to the goal is taken: the shortest
@@ -383,9 +383,9 @@ pub(crate) fn returns_along_route(
         let back: Vec<MissionItem> = route[j..].iter().rev().map(|&i| m.items[i]).collect();
         let g = m.items[goal_idx];
         let frame = g.alt_frame().expect("a waypoint has a global frame");
-        // Anything that turns on a radius turns round on a circle; a multirotor that
-        // turns on the spot stops at the goal and flies back.
-        let turns: Vec<Option<MissionItem>> = if a.turn_radius_m > 0.0 {
+        // A fixed wing turns round on a circle; a multirotor stops at the goal and
+        // flies back (it reverses on the spot, and ArduCopter has no loiter-to-altitude).
+        let turns: Vec<Option<MissionItem>> = if a.kind == VehicleKind::FixedWing {
             let before = local(*route.last().expect("j indexes route"))?;
             let v = unit([goal[0] - before[0], goal[1] - before[1]]);
             let r = a.turn_radius_m;
