@@ -15,7 +15,7 @@
 //! let terrain = Terrain::open("dem/mt_rainier_srtm3_epsg4326.tif".as_ref())?;
 //! let mut req = MissionRequest::new(
 //!     "46.99,-121.92".parse::<Wgs84>()?, // start: the Carbon River valley
-//!     "46.98,-121.90".parse::<Wgs84>()?, // direction point: the initial heading
+//!     "47.000,-121.935".parse::<Wgs84>()?, // direction point: the take-off heading
 //!     "46.62,-121.58".parse::<Wgs84>()?, // goal: the Cowlitz valley
 //!     150.0,                             // clearance, m
 //!     2900.0,                            // ceiling, m AMSL

@@ -4,10 +4,11 @@
 use serde::Serialize;
 
 use super::aircraft::Aircraft;
-use super::aircraft::VehicleKind;
-use super::build::{BuildError, flown_route, to_path_points};
-use super::check::{CheckLimits, CheckReport, Problem, ProblemKind, check_loiter, check_path};
-use super::flight_path::{FlightPath, Part};
+use super::build::{BuildError, default_loiter_radius_m};
+use super::check::{CheckLimits, CheckReport, Problem, ProblemKind};
+use super::flight::{
+    Flight, FlightError, FlightPart, FlightSettings, Piece, build_flight, check_flight,
+};
 use super::model::Mission;
 use crate::coords::Wgs84;
 use crate::terrain::{Ground, LocalFrame, TerrainError};
@@ -23,7 +24,7 @@ pub enum MissionCheckError {
 /// One part of the flown path as a person reads it: which items, how close, where.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PartSummary {
-    /// "leg", "turn" or "loiter".
+    /// "takeoff", "leg", "turn", "loiter", "helix", "descent" or "return".
     pub kind: &'static str,
     /// Mission item indices (0-based in the file's items, home excluded).
     pub from_item: usize,
@@ -54,7 +55,7 @@ pub struct MissionCheck {
     pub problems: Vec<ProblemSummary>,
     pub notes: Vec<String>,
     /// The check in local metres, for callers that work in the grid.
-    pub report: CheckReport,
+    pub report: CheckReport<FlightPart>,
 }
 
 impl MissionCheck {
@@ -86,57 +87,65 @@ impl Serialize for MissionCheck {
 /// cannot hold. The autopilot counts a waypoint reached as soon as it is that close
 /// and turns for the next one, so a radius beyond half a leg (or beyond
 /// [`MissionRequest::MAX_ACCEPTANCE_RADIUS_M`]) cuts the corner by more than the
-/// turn the check models, over ground the check never looked at.
+/// turn the check models, over ground the check never looked at. The legs are those
+/// flown beside the waypoint in the whole flight (to the top of a take-off, or to where
+/// a helix is joined, included).
 ///
 /// [`MissionRequest::MAX_ACCEPTANCE_RADIUS_M`]: crate::pipeline::MissionRequest::MAX_ACCEPTANCE_RADIUS_M
-fn acceptance_problems(
-    m: &Mission,
-    route: &super::build::FlownRoute,
-    local: &[(f64, f64)],
-) -> Vec<Problem> {
+fn acceptance_problems(m: &Mission, f: &Flight) -> Vec<Problem<FlightPart>> {
     let max = crate::pipeline::MissionRequest::MAX_ACCEPTANCE_RADIUS_M;
-    let leg = |a: usize, b: usize| (local[b].0 - local[a].0).hypot(local[b].1 - local[a].1);
+    let leg = |a: usize, b: usize| {
+        let (p, q) = (f.points[a], f.points[b]);
+        (q.x_m - p.x_m).hypot(q.y_m - p.y_m)
+    };
     let mut out = Vec::new();
-    for (i, p) in route.points.iter().enumerate() {
-        let it = &m.items[p.item];
-        if it.command != super::cmd::NAV_WAYPOINT {
+    for piece in &f.pieces {
+        let Piece::Route { first, last } = *piece else {
             continue;
-        }
-        let r = f64::from(it.params[1]);
-        if r.is_nan() || r <= 0.0 {
-            continue; // 0 or NaN: the autopilot's own default
-        }
-        let beside = [
-            (i > 0).then(|| leg(i - 1, i)),
-            (i + 1 < local.len()).then(|| leg(i, i + 1)),
-        ];
-        let shortest = beside
-            .into_iter()
-            .flatten()
-            .filter(|l| *l > 0.0)
-            .fold(f64::INFINITY, f64::min);
-        if r > max || r > 0.5 * shortest {
-            out.push(Problem {
-                part: Part::Turn(i),
-                kind: ProblemKind::AcceptanceTooLarge,
-                message: format!(
-                    "an acceptance radius of {r:.0} m (param2) is more than {}: the autopilot \
-                     counts the waypoint reached that far before it and turns early, off the path \
-                     checked",
-                    if r > max {
-                        format!("the {max:.0} m this tool accepts")
-                    } else {
-                        format!("half the {shortest:.0} m leg beside it")
-                    }
-                ),
-                at_m: Some([local[i].0, local[i].1]),
-            });
+        };
+        for i in first..=last {
+            let p = f.points[i];
+            let it = &m.items[p.item];
+            if it.command != super::cmd::NAV_WAYPOINT {
+                continue;
+            }
+            let r = f64::from(it.params[1]);
+            if r.is_nan() || r <= 0.0 {
+                continue; // 0 or NaN: the autopilot's own default
+            }
+            let beside = [
+                (i > first).then(|| leg(i - 1, i)),
+                (i < last).then(|| leg(i, i + 1)),
+            ];
+            let shortest = beside
+                .into_iter()
+                .flatten()
+                .filter(|l| *l > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            if r > max || r > 0.5 * shortest {
+                out.push(Problem {
+                    part: FlightPart::Turn(i),
+                    kind: ProblemKind::AcceptanceTooLarge,
+                    message: format!(
+                        "an acceptance radius of {r:.0} m (param2) is more than {}: the autopilot \
+                         counts the waypoint reached that far before it and turns early, off the \
+                         path checked",
+                        if r > max {
+                            format!("the {max:.0} m this tool accepts")
+                        } else {
+                            format!("half the {shortest:.0} m leg beside it")
+                        }
+                    ),
+                    at_m: Some([p.x_m, p.y_m]),
+                });
+            }
         }
     }
     out
 }
 
-/// Check a mission's flown path with `turn_radius_m` against the terrain.
+/// Check a mission's whole flight with `turn_radius_m` against the terrain, assuming
+/// the aircraft's own climb and descent (or the limits', when given) and no RTL altitude.
 pub fn check_mission(
     m: &Mission,
     grid: &dyn Ground,
@@ -145,22 +154,32 @@ pub fn check_mission(
     aircraft: &Aircraft,
     turn_radius_m: f64,
 ) -> Result<MissionCheck, MissionCheckError> {
-    let route = flown_route(m, aircraft)?;
-    let local = frame.to_local_many(&route.points.iter().map(|p| p.pos).collect::<Vec<_>>())?;
-    let pts = to_path_points(&route, &local);
-    // A multirotor slows down for a corner its fillet does not fit and flies it
-    // tighter; a fixed wing cannot.
-    let fp = match aircraft.kind {
-        VehicleKind::Multirotor => FlightPath::tightening(pts, turn_radius_m),
-        VehicleKind::FixedWing => FlightPath::new(pts, turn_radius_m),
+    let settings = FlightSettings {
+        turn_radius_m,
+        climb_deg: limits.max_climb_deg.unwrap_or(aircraft.max_climb_deg),
+        descent_deg: limits.max_descent_deg.unwrap_or(aircraft.max_descent_deg),
+        rtl_alt_above_home_m: None,
+        rtl_loiter_radius_m: default_loiter_radius_m(aircraft),
     };
-    let mut report = check_path(&fp, route.mode, grid, limits);
-    for (i, p) in route.points.iter().enumerate() {
-        if let Some(r) = p.loiter_radius_m {
-            check_loiter(&mut report, &fp, i, r, route.mode, grid, limits);
-        }
-    }
-    for p in acceptance_problems(m, &route, &local) {
+    check_mission_with(m, grid, frame, limits, aircraft, &settings)
+}
+
+/// Check a mission's whole flight, from the take-off to the landing, the last loiter
+/// or the return home, against the terrain.
+pub fn check_mission_with(
+    m: &Mission,
+    grid: &dyn Ground,
+    frame: &LocalFrame,
+    limits: &CheckLimits,
+    aircraft: &Aircraft,
+    settings: &FlightSettings,
+) -> Result<MissionCheck, MissionCheckError> {
+    let flight = build_flight(m, aircraft, grid, frame, settings).map_err(|e| match e {
+        FlightError::Mission(b) => MissionCheckError::Mission(b),
+        FlightError::Terrain(t) => MissionCheckError::Terrain(t),
+    })?;
+    let mut report = check_flight(&flight, grid, limits);
+    for p in acceptance_problems(m, &flight) {
         if let Some(pr) = report.parts.iter_mut().find(|r| r.part == p.part) {
             pr.ok = false;
         }
@@ -169,14 +188,22 @@ pub fn check_mission(
     let to_geo = |at: Option<[f64; 2]>| -> Result<Option<Wgs84>, TerrainError> {
         at.map(|a| frame.to_wgs84(a[0], a[1])).transpose()
     };
-    let item = |i: usize| route.points[i.min(route.points.len() - 1)].item;
+    let n = flight.points.len();
+    let item = |i: usize| flight.points[i.min(n.saturating_sub(1))].item;
+    let span = |p: FlightPart| -> (&'static str, usize, usize) {
+        match p {
+            FlightPart::Takeoff(k) => ("takeoff", k, k),
+            FlightPart::Leg(i) => ("leg", item(i), item(i + 1)),
+            FlightPart::Turn(i) => ("turn", item(i), item(i)),
+            FlightPart::Loiter(i) => ("loiter", item(i), item(i)),
+            FlightPart::Helix(k) => ("helix", k, k),
+            FlightPart::Descent(k) => ("descent", k, k),
+            FlightPart::Return(k) => ("return", k, k),
+        }
+    };
     let mut parts = Vec::new();
     for pr in &report.parts {
-        let (kind, a, b) = match pr.part {
-            Part::Leg(i) => ("leg", item(i), item(i + 1)),
-            Part::Turn(i) => ("turn", item(i), item(i)),
-            Part::Loiter(i) => ("loiter", item(i), item(i)),
-        };
+        let (kind, a, b) = span(pr.part);
         parts.push(PartSummary {
             kind,
             from_item: a,
@@ -188,10 +215,9 @@ pub fn check_mission(
     }
     let mut problems = Vec::new();
     for p in &report.problems {
-        let label = match p.part {
-            Part::Leg(i) => format!("leg from item {} to item {}", item(i), item(i + 1)),
-            Part::Turn(i) => format!("turn at item {}", item(i)),
-            Part::Loiter(i) => format!("loiter at item {}", item(i)),
+        let label = match span(p.part) {
+            ("leg", a, b) => format!("leg from item {a} to item {b}"),
+            (kind, a, _) => format!("{kind} at item {a}"),
         };
         problems.push(ProblemSummary {
             kind: p.kind,
@@ -201,14 +227,14 @@ pub fn check_mission(
     }
     Ok(MissionCheck {
         clearance_m: limits.clearance_m,
-        turn_radius_m,
+        turn_radius_m: settings.turn_radius_m,
         min_clearance_m: report.min_clearance_m,
         min_clearance_at: to_geo(report.min_clearance_at_m)?,
         max_alt_amsl_m: report.max_alt_amsl_m,
-        flown_length_m: fp.flown_length_m(),
+        flown_length_m: flight.length_m(),
         parts,
         problems,
-        notes: route.notes,
+        notes: flight.notes,
         report,
     })
 }
