@@ -179,6 +179,45 @@ pub fn build_mission(
     Ok(m)
 }
 
+/// Shrink each NAV_WAYPOINT's acceptance radius (param2) to under half the shorter
+/// leg beside it, as the mission check requires: the autopilot counts a waypoint
+/// reached that far before it, and a short leg (a take-off line, a leg between two
+/// close waypoints) would otherwise be cut off the path checked. Neighbours are the
+/// positional items before and after; an item at 0,0 (a take-off at home) has no leg.
+pub fn fit_acceptance_radii(m: &mut Mission) {
+    let pos: Vec<Option<crate::coords::Wgs84>> = m
+        .items
+        .iter()
+        .map(|it| {
+            (it.is_positional() && (it.lat_e7 != 0 || it.lon_e7 != 0))
+                .then(|| crate::coords::Wgs84::new(it.lat_deg(), it.lon_deg()).ok())
+                .flatten()
+        })
+        .collect();
+    for k in 0..m.items.len() {
+        let it = &m.items[k];
+        let r = f64::from(it.params[1]);
+        if it.command != cmd::NAV_WAYPOINT || r.is_nan() || r <= 0.0 {
+            continue;
+        }
+        let Some(here) = pos[k] else { continue };
+        let prev = pos[..k].iter().rev().flatten().next();
+        let next = pos[k + 1..].iter().flatten().next();
+        let shortest = [prev, next]
+            .into_iter()
+            .flatten()
+            .map(|p| here.geodesic_distance_m(p))
+            .filter(|d| *d > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        // 0.45, not 0.5: the check measures legs in the local metric frame, whose
+        // scale differs from the geodesic by a fraction of a percent.
+        let fit = 0.45 * shortest;
+        if r > fit {
+            m.items[k].params[1] = fit as f32;
+        }
+    }
+}
+
 /// The circle an aircraft flies for a loiter item of radius `param_radius_m` (sign is
 /// the direction): a fixed wing cannot hold still, so with no radius it circles at
 /// least at its own turn radius; a multirotor with radius 0 holds position (None).
@@ -196,6 +235,41 @@ pub fn loiter_radius_flown_m(a: &Aircraft, param_radius_m: f64) -> Option<f64> {
 mod tests {
     use super::*;
     use crate::mission::frame;
+
+    #[test]
+    fn acceptance_radii_fit_under_half_the_shorter_leg() {
+        // Three waypoints on a meridian, 0.001° (about 111 m) then 0.01° apart, each
+        // asking 200 m: the middle one's shorter leg is the first, so it gets 0.45 of
+        // that leg's length; the last has only that 0.01° leg; a radius of 0 (the
+        // autopilot's default) stays.
+        let mut m = Mission::new(
+            crate::mission::Firmware::Px4,
+            crate::mission::mav_type::QUADROTOR,
+        );
+        for (lat, r) in [
+            (46.0, 200.0),
+            (46.001, 200.0),
+            (46.011, 200.0),
+            (46.012, 0.0),
+        ] {
+            m.items.push(MissionItem::nav(
+                cmd::NAV_WAYPOINT,
+                lat,
+                -121.0,
+                100.0,
+                AltFrame::Relative,
+                [0.0, r, 0.0, f32::NAN],
+            ));
+        }
+        fit_acceptance_radii(&mut m);
+        let p = |lat: f64| crate::coords::Wgs84::new(lat, -121.0).unwrap();
+        let short = p(46.0).geodesic_distance_m(&p(46.001));
+        assert!((f64::from(m.items[0].params[1]) - 0.45 * short).abs() < 0.01);
+        assert!((f64::from(m.items[1].params[1]) - 0.45 * short).abs() < 0.01);
+        let last = p(46.011).geodesic_distance_m(&p(46.012));
+        assert!((f64::from(m.items[2].params[1]) - 0.45 * last).abs() < 0.01);
+        assert_eq!(m.items[3].params[1], 0.0);
+    }
 
     fn wp(lat: f64, lon: f64, alt: f64, ground: f64) -> GeoWaypoint {
         GeoWaypoint {

@@ -41,7 +41,8 @@ pub(crate) struct Context<'a> {
 }
 
 impl Context<'_> {
-    pub fn check(&self, m: Mission) -> Result<Candidate, MissionError> {
+    pub fn check(&self, mut m: Mission) -> Result<Candidate, MissionError> {
+        crate::mission::build::fit_acceptance_radii(&mut m);
         let reread = formats::plan::read_plan(&formats::plan::write_plan(&m)?)?;
         let check = check_mission_with(
             &reread,
