@@ -37,7 +37,7 @@ impl CheckLimits {
 ///
 /// The ground a sample is held against is the exact highest point of the DEM's
 /// surface over a rectangle that reaches half a step ahead and behind (wider on a
-/// curve, see [`reach_m`]) and the lateral margin either side, so consecutive
+/// curve, see `reach_m`) and the lateral margin either side, so consecutive
 /// rectangles cover the whole swept corridor and no crest between samples is missed.
 /// The step only decides how far the aircraft's altitude changes across one
 /// rectangle, which counts against it: at a 12° climb about a metre at this step.
