@@ -45,6 +45,7 @@ pub mod link;
 pub mod mission;
 pub mod pipeline;
 pub mod plan;
+pub mod render;
 pub mod sim;
 pub mod terrain;
 

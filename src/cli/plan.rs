@@ -1,7 +1,8 @@
 //! `mavplan plan`: the main job. Spec and flags become a request
 //! ([`super::spec::job`]), the library plans and checks it
 //! ([`crate::pipeline::plan_mission`]), and this prints the result. NAME.plan,
-//! NAME.waypoints, NAME.geojson, NAME.kml and NAME.route.json are written only when the
+//! NAME.waypoints, NAME.geojson, NAME.kml and NAME.route.json (and the pictures NAME.map.png,
+//! NAME.profile.png, NAME.convergence.png) are written only when the
 //! mission passes the terrain check (or with --force, loudly).
 
 use std::path::{Path, PathBuf};
@@ -14,6 +15,7 @@ use crate::mission::Firmware;
 use crate::pipeline::{
     MissionError, MissionRequest, PlannedMission, Terrain, plan_mission, write_mission_files,
 };
+use crate::render::{Scene, write_pictures};
 
 #[derive(Debug, Args)]
 pub struct PlanCmdArgs {
@@ -24,6 +26,9 @@ pub struct PlanCmdArgs {
     /// Write the files even when the mission fails the terrain check (DANGEROUS).
     #[arg(long)]
     pub force: bool,
+    /// Do not draw NAME.map.png, NAME.profile.png and NAME.convergence.png.
+    #[arg(long)]
+    pub no_pictures: bool,
 }
 
 /// A library failure as the CLI reports it: exit 3 for bad input, 4 for no safe plan.
@@ -69,6 +74,13 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
     };
     write_mission_files(&planned, &job.out_dir, name)
         .map_err(|e| Failure::new(Exit::from(e.kind()), e))?;
+    // The pictures come after the mission files (each written whole, by rename): a
+    // picture that cannot be drawn never costs the operator the mission itself.
+    if !a.no_pictures {
+        Scene::of_planned(name, &terrain, &planned, &job.request)
+            .and_then(|scene| write_pictures(&scene, &job.out_dir))
+            .map_err(|e| Failure::msg(Exit::Output, format!("pictures: {e}")))?;
+    }
     summary(name, &job.out_dir, &planned, &job.request)?;
     if !planned.check.ok() {
         errln!(

@@ -1,0 +1,330 @@
+//! Pictures an operator looks at before uploading: a map of the route over the
+//! hillshaded DEM, the altitude profile along the flown path, and the swarm's
+//! convergence. All three are PNGs of fixed size ([`MAP_SIZE`], [`PROFILE_SIZE`],
+//! [`CONVERGENCE_SIZE`]), whatever the size of the DEM: the map samples the DEM once
+//! per canvas pixel, so a large DEM is downsampled, never drawn at full resolution.
+//!
+//! ```text
+//! Scene (terrain, flown path, optional planner route)
+//!   --map_png---------> NAME.map.png
+//!   --profile_png-----> NAME.profile.png
+//!   --convergence_png-> NAME.convergence.png
+//! write_pictures: the three files, each written to a temporary file and renamed
+//! ```
+//!
+//! Text is drawn with the DejaVu Sans font shipped in `assets/fonts/` (its licence is
+//! beside it) and compiled into the binary, so pictures have labels on any machine.
+
+mod convergence;
+mod map;
+mod profile;
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+pub use convergence::{CONVERGENCE_SIZE, convergence_png};
+pub use map::{MAP_SIZE, MapLayout, map_png, map_png_with_layout};
+pub use profile::{PROFILE_SIZE, profile_png};
+
+use crate::mission::build::{flown_route, to_path_points};
+use crate::mission::flight_path::{AltMode, FlightPath};
+use crate::mission::mission_check::MissionCheck;
+use crate::mission::{Aircraft, Mission};
+use crate::pipeline::{MissionRequest, PlannedMission, Terrain};
+use crate::plan::RouteLocal;
+use crate::terrain::{ElevationGrid, Ground, LocalFrame};
+
+/// Why a picture could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("the mission has no flown path to draw: {0}")]
+    Mission(String),
+    #[error("drawing failed: {0}")]
+    Draw(String),
+    #[error("PNG encoding failed: {0}")]
+    Encode(String),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl<E: std::error::Error + Send + Sync> From<plotters::drawing::DrawingAreaErrorKind<E>>
+    for RenderError
+{
+    fn from(e: plotters::drawing::DrawingAreaErrorKind<E>) -> Self {
+        RenderError::Draw(e.to_string())
+    }
+}
+
+/// The font family every label is drawn in.
+pub(crate) const FONT: &str = "sans-serif";
+
+/// Register the shipped font with plotters (once per process).
+pub(crate) fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        for style in [
+            plotters::style::FontStyle::Normal,
+            plotters::style::FontStyle::Bold,
+        ] {
+            // The font is compiled in and known to parse (a test draws text with it).
+            let _ = plotters::style::register_font(FONT, style, bytes);
+        }
+    });
+}
+
+/// A named point drawn on the map (S, D, G).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mark {
+    pub label: String,
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+/// A waypoint of the flown path, in local metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlownWaypoint {
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Altitude AMSL (terrain-frame missions are converted with the ground under it).
+    pub alt_amsl_m: f64,
+    /// Index of the mission item, as the check report names it.
+    pub item: usize,
+    pub loiter_radius_m: Option<f64>,
+}
+
+/// One point of the flown path (legs and fillets), with the distance flown to it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlownSample {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub dist_m: f64,
+    pub alt_amsl_m: f64,
+    /// Ground under the sample, metres AMSL (NaN where unknown).
+    pub ground_m: f64,
+}
+
+/// Everything the pictures show.
+pub struct Scene<'a> {
+    pub name: String,
+    /// The planner's grid: the map's hillshade.
+    pub grid: &'a ElevationGrid,
+    /// The ground the check holds the mission against: the profile's terrain.
+    pub ground: &'a dyn Ground,
+    pub frame: &'a LocalFrame,
+    pub clearance_m: f64,
+    pub waypoints: Vec<FlownWaypoint>,
+    pub flown: Vec<FlownSample>,
+    /// The planner's route (candidates, curve, slice, convergence), when there is one.
+    pub route: Option<&'a RouteLocal>,
+    pub marks: Vec<Mark>,
+    /// The check's lowest clearance and where it is (local metres).
+    pub min_clearance: Option<(f64, [f64; 2])>,
+}
+
+impl<'a> Scene<'a> {
+    /// The scene of a mission on a terrain: its flown path with `turn_radius_m`
+    /// fillets, sampled at most `step` apart (a fraction of the path, never finer than
+    /// half a DEM cell), and S and G at the ends of the flown path.
+    pub fn of_mission(
+        name: &str,
+        terrain: &'a Terrain,
+        mission: &Mission,
+        aircraft: &Aircraft,
+        clearance_m: f64,
+        check: Option<&MissionCheck>,
+    ) -> Result<Scene<'a>, RenderError> {
+        let route =
+            flown_route(mission, aircraft).map_err(|e| RenderError::Mission(e.to_string()))?;
+        let pos: Vec<_> = route.points.iter().map(|p| p.pos).collect();
+        let local = terrain
+            .frame
+            .to_local_many(&pos)
+            .map_err(|e| RenderError::Mission(e.to_string()))?;
+        let ground = terrain.ground();
+        let amsl = |x: f64, y: f64, alt: f64| match route.mode {
+            AltMode::Amsl => alt,
+            AltMode::Agl => ground.elevation_m(x, y).map_or(f64::NAN, |g| g + alt),
+        };
+        let waypoints: Vec<FlownWaypoint> = route
+            .points
+            .iter()
+            .zip(&local)
+            .map(|(p, &(x, y))| FlownWaypoint {
+                x_m: x,
+                y_m: y,
+                alt_amsl_m: amsl(x, y, p.alt_m),
+                item: p.item,
+                loiter_radius_m: p.loiter_radius_m,
+            })
+            .collect();
+        let fp = FlightPath::new(to_path_points(&route, &local), aircraft.turn_radius_m);
+        // About 2000 samples along the path: finer than the profile's pixels.
+        let step = (fp.flown_length_m() / 2000.0)
+            .max(0.5 * ground.cell_m())
+            .max(1.0);
+        let mut flown = Vec::new();
+        let mut dist_m = 0.0;
+        let mut last: Option<(f64, f64)> = None;
+        for s in fp.samples(step) {
+            if let Some((px, py)) = last {
+                dist_m += (s.x_m - px).hypot(s.y_m - py);
+            }
+            last = Some((s.x_m, s.y_m));
+            flown.push(FlownSample {
+                x_m: s.x_m,
+                y_m: s.y_m,
+                dist_m,
+                alt_amsl_m: amsl(s.x_m, s.y_m, s.alt_m),
+                ground_m: ground.elevation_m(s.x_m, s.y_m).unwrap_or(f64::NAN),
+            });
+        }
+        let mut marks = Vec::new();
+        if let (Some(a), Some(b)) = (waypoints.first(), waypoints.last()) {
+            marks.push(Mark {
+                label: "S".into(),
+                x_m: a.x_m,
+                y_m: a.y_m,
+            });
+            marks.push(Mark {
+                label: "G".into(),
+                x_m: b.x_m,
+                y_m: b.y_m,
+            });
+        }
+        Ok(Scene {
+            name: name.to_string(),
+            grid: &terrain.grid,
+            ground,
+            frame: &terrain.frame,
+            clearance_m,
+            waypoints,
+            flown,
+            route: None,
+            marks,
+            min_clearance: check
+                .and_then(|c| Some((c.report.min_clearance_m?, c.report.min_clearance_at_m?))),
+        })
+    }
+
+    /// The scene of a planned mission: the mission as flown, the planner's route and
+    /// candidates, and the request's S, D and G.
+    pub fn of_planned(
+        name: &str,
+        terrain: &'a Terrain,
+        planned: &'a PlannedMission,
+        request: &MissionRequest,
+    ) -> Result<Scene<'a>, RenderError> {
+        let mut s = Scene::of_mission(
+            name,
+            terrain,
+            &planned.mission,
+            &request.aircraft,
+            request.clearance_m,
+            Some(&planned.check),
+        )?;
+        s.route = Some(&planned.route_local);
+        let pts = terrain
+            .frame
+            .to_local_many(&[request.start, request.direction, request.goal])
+            .map_err(|e| RenderError::Mission(e.to_string()))?;
+        s.marks = ["S", "D", "G"]
+            .iter()
+            .zip(pts)
+            .map(|(l, (x, y))| Mark {
+                label: l.to_string(),
+                x_m: x,
+                y_m: y,
+            })
+            .collect();
+        Ok(s)
+    }
+}
+
+/// Encode an RGB buffer as PNG (fast compression: the pictures are written on every
+/// `plan`, and a few hundred kilobytes more do not matter).
+pub(crate) fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, RenderError> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Fast);
+        let mut wr = enc
+            .write_header()
+            .map_err(|e| RenderError::Encode(e.to_string()))?;
+        wr.write_image_data(rgb)
+            .map_err(|e| RenderError::Encode(e.to_string()))?;
+    }
+    Ok(out)
+}
+
+/// Where the pictures went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pictures {
+    pub map: PathBuf,
+    pub profile: PathBuf,
+    pub convergence: Option<PathBuf>,
+}
+
+/// Render NAME.map.png, NAME.profile.png and (with a planner route) NAME.convergence.png
+/// into `out_dir`. All three are rendered before any is written; each is written to a
+/// temporary file and renamed, so no partial picture is ever left.
+pub fn write_pictures(scene: &Scene, out_dir: &Path) -> Result<Pictures, RenderError> {
+    // One after the other: the frame (GDAL) cannot be shared between threads, and
+    // the map's hillshade already runs on every core.
+    let map = map_png(scene)?;
+    let profile = profile_png(scene)?;
+    let conv = scene.route.map(convergence_png).transpose()?;
+    let target = |ext: &str| out_dir.join(format!("{}.{ext}", scene.name));
+    let write = |path: PathBuf, bytes: &[u8]| {
+        crate::io_util::write_atomic(&path, bytes)
+            .map(|()| path.clone())
+            .map_err(|source| RenderError::Io {
+                path: path.display().to_string(),
+                source,
+            })
+    };
+    Ok(Pictures {
+        map: write(target("map.png"), &map)?,
+        profile: write(target("profile.png"), &profile)?,
+        convergence: conv
+            .map(|c| write(target("convergence.png"), &c))
+            .transpose()?,
+    })
+}
+
+/// A colour ramp through `stops` (position 0..1, RGB), `t` clamped to 0..1.
+pub(crate) fn ramp(stops: &[(f64, [u8; 3])], t: f64) -> [u8; 3] {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    for w in stops.windows(2) {
+        let ((t0, c0), (t1, c1)) = (w[0], w[1]);
+        if t <= t1 {
+            let f = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+            let mix = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
+            return [mix(c0[0], c1[0]), mix(c0[1], c1[1]), mix(c0[2], c1[2])];
+        }
+    }
+    stops.last().map_or([0, 0, 0], |s| s.1)
+}
+
+/// The route's altitude colours, low to high (a viridis-like ramp: dark blue-violet to
+/// yellow, readable over the greens and browns of the terrain).
+pub const ALT_RAMP: [(f64, [u8; 3]); 5] = [
+    (0.0, [68, 1, 84]),
+    (0.25, [59, 82, 139]),
+    (0.5, [33, 145, 140]),
+    (0.75, [94, 201, 98]),
+    (1.0, [253, 231, 37]),
+];
+
+#[cfg(test)]
+pub(crate) mod tests;
