@@ -111,12 +111,10 @@ impl MapLayout {
                 }
             }
         }
-        (t0 <= t1).then(|| {
-            (
-                (a.0 + t0 * dx, a.1 + t0 * dy),
-                (a.0 + t1 * dx, a.1 + t1 * dy),
-            )
-        })
+        (t0 <= t1).then_some((
+            (a.0 + t0 * dx, a.1 + t0 * dy),
+            (a.0 + t1 * dx, a.1 + t1 * dy),
+        ))
     }
 }
 
@@ -205,8 +203,7 @@ fn terrain_pixels(scene: &Scene, l: &MapLayout) -> Vec<[u8; 3]> {
     let lut: Vec<[f32; 3]> = (0..256)
         .map(|i| ramp(&TERRAIN_RAMP, i as f64 / 255.0).map(f32::from))
         .collect();
-    let inv_span = (255.0 / span) as f32;
-    let lo = lo as f32;
+    let inv_span = 255.0 / span;
     let free_below = free_below.map_or(f32::NEG_INFINITY, |f| f as f32);
     let inv_d = (1.0 / (2.0 * l.m_per_px)) as f32;
     let mut out = vec![NO_GROUND; w * h];
