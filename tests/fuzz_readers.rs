@@ -7,9 +7,11 @@
 //! bytes cut or inserted):
 //! 1. No reader panics: each returns a mission or an error.
 //! 2. No false PASS: when a mutated file is read and the check passes it, every
-//!    positional item's altitude is a finite number at least the clearance above the
-//!    flat ground it stands over. This is held against the ground itself (a 500 m
-//!    plain), not against anything the check computes.
+//!    positional item's altitude is a finite number above the flat ground it stands
+//!    over, and at least the clearance above it from the first item that has the
+//!    clearance on (the climb-out before it only has to stay off the ground). This is
+//!    held against the ground itself (a 500 m plain), not against anything the check
+//!    computes.
 
 use mavplan::Wgs84;
 use mavplan::formats::{self, Format};
@@ -185,6 +187,8 @@ fn no_false_pass(m: &Mission, f: &LocalFrame, grid: &ElevationGrid) -> Result<()
     if !report.ok() {
         return Ok(());
     }
+    // The altitudes AMSL of the positional items, in flight order.
+    let mut alts: Vec<(usize, f64)> = Vec::new();
     for (i, it) in m.items.iter().enumerate() {
         if !it.is_positional() {
             continue;
@@ -195,8 +199,34 @@ fn no_false_pass(m: &Mission, f: &LocalFrame, grid: &ElevationGrid) -> Result<()
             Some(AltFrame::Terrain) => PLAIN_M + it.alt_m as f64,
             None => continue,
         };
+        alts.push((i, amsl));
+    }
+    // The rule of the whole-flight check (issue #11): every point of the flight is
+    // above the ground; from the first one that has the clearance on (to the last one
+    // that has it, when the mission ends on the ground), every one has the clearance.
+    let high = |a: f64| a >= PLAIN_M + CLEARANCE_M - 0.01;
+    let first = alts.iter().position(|&(_, a)| high(a));
+    let lands = m
+        .items
+        .last()
+        .is_some_and(|it| it.command == cmd::NAV_LAND || it.command == cmd::NAV_VTOL_LAND);
+    let last = if lands {
+        alts.iter().rposition(|&(_, a)| high(a))
+    } else {
+        Some(alts.len().saturating_sub(1))
+    };
+    prop_assert!(
+        first.is_some() || alts.is_empty(),
+        "PASS without the clearance: {m:?}"
+    );
+    for (j, &(i, amsl)) in alts.iter().enumerate() {
         prop_assert!(
-            amsl.is_finite() && amsl >= PLAIN_M + CLEARANCE_M - 0.01,
+            amsl.is_finite() && amsl >= PLAIN_M - 0.01,
+            "PASS for item {i} at {amsl} m AMSL, below the {PLAIN_M} m plain: {m:?}"
+        );
+        let held = first.is_some_and(|f| j >= f) && last.is_some_and(|l| j <= l);
+        prop_assert!(
+            !held || high(amsl),
             "PASS for item {i} at {amsl} m AMSL over a {PLAIN_M} m plain: {m:?}"
         );
     }

@@ -16,7 +16,7 @@ fn p(s: &str) -> Wgs84 {
 fn rainier() -> MissionRequest {
     let mut r = MissionRequest::new(
         p("46.99,-121.92"),
-        p("46.98,-121.90"),
+        p("47.000,-121.935"),
         p("46.62,-121.58"),
         150.0,
         2900.0,

@@ -59,7 +59,7 @@ fn sample_step_m(limits: &CheckLimits, grid: &dyn Ground) -> f64 {
 /// and on a curve of `radius_m` whose ground counts `margin_m` out, the outer edge runs
 /// `(radius + margin) / radius` times as far as the track, so the rectangle reaches as
 /// much further. A whisker more, so that rounding never leaves a gap.
-fn reach_m(step_m: f64, margin_m: f64, radius_m: Option<f64>) -> f64 {
+pub(crate) fn reach_m(step_m: f64, margin_m: f64, radius_m: Option<f64>) -> f64 {
     let widen = radius_m.map_or(1.0, |r| 1.0 + margin_m / r.max(1e-3));
     0.5 * step_m * widen * (1.0 + 1e-9) + 1e-9
 }
@@ -83,6 +83,11 @@ pub enum ProblemKind {
     AboveCeiling,
     /// An altitude along the path is not a finite number (NaN or infinite input).
     NonFiniteAltitude,
+    /// Before the climb-out has the clearance (or after a landing approach has left
+    /// it), the path runs into the ground within the lateral margin.
+    HitsTerrain,
+    /// The mission returns to launch but the altitude it returns at is not known.
+    ReturnAltitudeUnknown,
     /// The home altitude is far from the DEM's height there, so every relative
     /// altitude is off by as much (`mavplan check --strict`).
     HomeOffTerrain,
@@ -91,10 +96,21 @@ pub enum ProblemKind {
     AcceptanceTooLarge,
 }
 
+/// What a part of a path is called in a message ("the leg", "the turn arc", ...).
+pub trait PartName: Copy + PartialEq + std::fmt::Debug {
+    fn describe(&self) -> String;
+}
+
+impl PartName for Part {
+    fn describe(&self) -> String {
+        describe(*self)
+    }
+}
+
 /// One failed requirement, with where it happens (local metres).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Problem {
-    pub part: Part,
+pub struct Problem<P = Part> {
+    pub part: P,
     pub kind: ProblemKind,
     pub message: String,
     pub at_m: Option<[f64; 2]>,
@@ -102,8 +118,8 @@ pub struct Problem {
 
 /// Per leg (straight part) or turn (arc): the lowest clearance and where it is.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PartReport {
-    pub part: Part,
+pub struct PartReport<P = Part> {
+    pub part: P,
     /// Lowest clearance above the ground in the lateral corridor (None: no sample or
     /// unknown terrain everywhere).
     pub min_clearance_m: Option<f64>,
@@ -113,15 +129,15 @@ pub struct PartReport {
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CheckReport {
-    pub parts: Vec<PartReport>,
-    pub problems: Vec<Problem>,
+pub struct CheckReport<P = Part> {
+    pub parts: Vec<PartReport<P>>,
+    pub problems: Vec<Problem<P>>,
     pub min_clearance_m: Option<f64>,
     pub min_clearance_at_m: Option<[f64; 2]>,
     pub max_alt_amsl_m: Option<f64>,
 }
 
-impl CheckReport {
+impl<P> CheckReport<P> {
     /// The path passes when no requirement failed; derived, so it cannot disagree with
     /// the problems listed.
     pub fn ok(&self) -> bool {
@@ -129,18 +145,296 @@ impl CheckReport {
     }
 }
 
-/// Check a flight path. `path` altitudes are in `mode`.
-pub fn check_path(
-    path: &FlightPath,
-    mode: AltMode,
+/// One point of a flown path to test against the terrain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe<P> {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub alt_m: f64,
+    /// Whether `alt_m` is above the ground under the probe (else AMSL).
+    pub agl: bool,
+    /// Unit horizontal direction of travel (the lateral margin is across it).
+    pub dir: [f64; 2],
+    /// Whether the autopilot follows the terrain here (terrain frame legs, turns and
+    /// circles), so that the climb the ground needs is limited; a take-off, landing or
+    /// return is flown on its own profile.
+    pub follows_terrain: bool,
+    /// How far behind and ahead along `dir` the ground held against the probe
+    /// reaches, so that consecutive probes' rectangles cover the swept corridor (see
+    /// [`MAX_STEP_M`]); zero where the altitude follows the ground along the track.
+    pub reach_m: (f64, f64),
+    pub part: P,
+}
+
+/// Where the flight is on or near the ground, so that the clearance cannot hold yet
+/// (climb-out) or any more (landing). Before the first probe at the clearance above
+/// the ground in the lateral corridor, and after the last one when the flight ends on
+/// the ground, a probe only has to be above that ground. The launch and touch-down
+/// sites themselves (within `site_m` of the launch and touch-down points, a DEM cell
+/// or the lateral margin, whichever is more) are the operator's to choose: the DEM
+/// cannot resolve a runway or a launch field, and a metre of rough ground beside the
+/// first metres of a take-off says nothing about the field there.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GroundPhases {
+    pub climb_out_from: Option<[f64; 2]>,
+    pub landing_at: Option<[f64; 2]>,
+    pub site_m: f64,
+}
+
+/// The per-sample requirements over an ordered stream of probes: known ground, finite
+/// altitudes, the clearance (or, near the ground, the ground itself), the ceiling, and
+/// in the terrain frame the climb that following the ground needs.
+pub fn check_probes<P: PartName>(
+    probes: &[Probe<P>],
     grid: &dyn Ground,
     limits: &CheckLimits,
-) -> CheckReport {
-    let mut problems = Vec::new();
-    let mut parts: Vec<PartReport> = Vec::new();
-    let step = sample_step_m(limits, grid);
-    let margin = limits.lateral_margin_m;
+    phases: &GroundPhases,
+) -> CheckReport<P> {
+    let mut problems: Vec<Problem<P>> = Vec::new();
+    let mut parts: Vec<PartReport<P>> = Vec::new();
+    // Lowest clearance of the probes the clearance rule applies to, per part.
+    let mut rule_min: Vec<Option<(f64, [f64; 2])>> = Vec::new();
+    let mut ground_hit: Vec<Option<(f64, [f64; 2])>> = Vec::new();
+    // In the terrain frame the aircraft climbs and descends with the ground: the climb
+    // it needs is the slope of terrain + height above it, measured over a baseline of
+    // a few cells so that single-pixel DEM noise (which the autopilot's own terrain
+    // filter smooths) does not count. Only climbs are limited: an aircraft that cannot
+    // descend as steeply as the ground falls away stays higher above it, which is safe.
+    let slope_base_m = 5.0 * grid.cell_m();
+    let mut slope_anchor: Option<(f64, f64, f64)> = None;
+    let mut slope_flagged: Vec<P> = Vec::new();
+    // (part index, altitude AMSL, corridor ground) of every probe with known ground.
+    let mut known: Vec<(usize, f64, f64, [f64; 2])> = Vec::new();
+    for s in probes {
+        let idx = match parts.iter().position(|p| p.part == s.part) {
+            Some(i) => i,
+            None => {
+                parts.push(PartReport {
+                    part: s.part,
+                    min_clearance_m: None,
+                    at_m: None,
+                    max_alt_amsl_m: None,
+                    ok: true,
+                });
+                rule_min.push(None);
+                ground_hit.push(None);
+                parts.len() - 1
+            }
+        };
+        let pr = &mut parts[idx];
+        let ground =
+            match grid.highest_beside_m(s.x_m, s.y_m, s.dir, s.reach_m, limits.lateral_margin_m) {
+                Ok(g) => g,
+                Err(why) => {
+                    if pr.ok {
+                        problems.push(Problem {
+                            part: s.part,
+                            kind: ProblemKind::UnknownGround,
+                            message: format!(
+                                "ground unknown along {}: the terrain there is {why}",
+                                s.part.describe()
+                            ),
+                            at_m: Some([s.x_m, s.y_m]),
+                        });
+                    }
+                    pr.ok = false;
+                    continue;
+                }
+            };
+        let alt_amsl = if s.agl {
+            match grid.elevation_m(s.x_m, s.y_m) {
+                Ok(h) => h + s.alt_m,
+                Err(_) => continue, // reported above through the corridor
+            }
+        } else {
+            s.alt_m
+        };
+        // A NaN altitude compares false with every limit, so it must be refused here or
+        // it would pass them all.
+        if !alt_amsl.is_finite() {
+            if pr.ok {
+                problems.push(Problem {
+                    part: s.part,
+                    kind: ProblemKind::NonFiniteAltitude,
+                    message: format!("{} has no finite altitude ({alt_amsl})", s.part.describe()),
+                    at_m: Some([s.x_m, s.y_m]),
+                });
+            }
+            pr.ok = false;
+            continue;
+        }
+        if !s.follows_terrain {
+            slope_anchor = None;
+        }
+        if s.follows_terrain
+            && let Some(up) = limits.max_climb_deg
+        {
+            match slope_anchor {
+                Some((ax, ay, az)) => {
+                    let d = (s.x_m - ax).hypot(s.y_m - ay);
+                    if d >= slope_base_m {
+                        let angle = (alt_amsl - az).atan2(d).to_degrees();
+                        if angle > up + 1e-9 && !slope_flagged.contains(&s.part) {
+                            slope_flagged.push(s.part);
+                            problems.push(Problem {
+                                part: s.part,
+                                kind: ProblemKind::TerrainTooSteep,
+                                message: format!(
+                                    "following the terrain along {} needs a {angle:.0}° climb, beyond the \
+                                     {up:.1}° limit (use the relative or AMSL frame, or a higher max_climb)",
+                                    s.part.describe(),
+                                ),
+                                at_m: Some([s.x_m, s.y_m]),
+                            });
+                        }
+                        slope_anchor = Some((s.x_m, s.y_m, alt_amsl));
+                    }
+                }
+                None => slope_anchor = Some((s.x_m, s.y_m, alt_amsl)),
+            }
+        }
+        let clearance = alt_amsl - ground;
+        if pr.min_clearance_m.is_none_or(|c| clearance < c) {
+            pr.min_clearance_m = Some(clearance);
+            pr.at_m = Some([s.x_m, s.y_m]);
+        }
+        pr.max_alt_amsl_m = Some(pr.max_alt_amsl_m.map_or(alt_amsl, |m: f64| m.max(alt_amsl)));
+        known.push((idx, alt_amsl, ground, [s.x_m, s.y_m]));
+    }
 
+    // Which probes the clearance applies to: all of them, except before the flight has
+    // first reached it (climb-out) and after it last holds it (landing).
+    let reached = |k: &(usize, f64, f64, [f64; 2])| k.1 - k.2 >= limits.clearance_m - 1e-9;
+    let first = if phases.climb_out_from.is_some() {
+        known.iter().position(reached)
+    } else {
+        Some(0)
+    };
+    let last = if phases.landing_at.is_some() {
+        known.iter().rposition(reached)
+    } else {
+        Some(known.len().saturating_sub(1))
+    };
+    let near = |site: Option<[f64; 2]>, at: [f64; 2]| {
+        site.is_some_and(|p| (p[0] - at[0]).hypot(p[1] - at[1]) <= phases.site_m)
+    };
+    for (j, &(idx, alt, ground, at)) in known.iter().enumerate() {
+        let climbing = first.is_none_or(|f| j < f);
+        let landing = last.is_none_or(|l| j > l);
+        if climbing || landing {
+            if alt < ground - 1e-9
+                && !(climbing && near(phases.climb_out_from, at))
+                && !(landing && near(phases.landing_at, at))
+                && ground_hit[idx].is_none_or(|(c, _)| alt - ground < c)
+            {
+                ground_hit[idx] = Some((alt - ground, at));
+            }
+        } else if rule_min[idx].is_none_or(|(c, _)| alt - ground < c) {
+            rule_min[idx] = Some((alt - ground, at));
+        }
+    }
+    if first.is_none() && !known.is_empty() {
+        // The flight never gets the clearance: its best point says by how much.
+        let best = known
+            .iter()
+            .max_by(|a, b| (a.1 - a.2).total_cmp(&(b.1 - b.2)))
+            .expect("not empty");
+        problems.push(Problem {
+            part: parts[best.0].part,
+            kind: ProblemKind::BelowClearance,
+            message: format!(
+                "the flight never reaches the {:.1} m clearance: at best it is {:.1} m above the ground",
+                limits.clearance_m,
+                best.1 - best.2
+            ),
+            at_m: Some(best.3),
+        });
+    }
+
+    for (k, pr) in parts.iter_mut().enumerate() {
+        if let Some((c, at)) = ground_hit[k] {
+            pr.ok = false;
+            problems.push(Problem {
+                part: pr.part,
+                kind: ProblemKind::HitsTerrain,
+                message: format!(
+                    "{} passes {:.1} m below the ground within the lateral margin, before it \
+                     has the clearance",
+                    pr.part.describe(),
+                    -c
+                ),
+                at_m: Some(at),
+            });
+        }
+        if let Some((c, at)) = rule_min[k]
+            && c < limits.clearance_m - 1e-9
+        {
+            pr.ok = false;
+            let how = if c < 0.0 {
+                format!("{:.1} m below the ground", -c)
+            } else {
+                format!("{c:.1} m above the ground")
+            };
+            problems.push(Problem {
+                part: pr.part,
+                kind: ProblemKind::BelowClearance,
+                message: format!(
+                    "{} passes {how}, below the {:.1} m clearance",
+                    pr.part.describe(),
+                    limits.clearance_m
+                ),
+                at_m: Some(at),
+            });
+        }
+        if let (Some(ceiling), Some(m)) = (limits.ceiling_amsl_m, pr.max_alt_amsl_m)
+            && m > ceiling + 1e-9
+        {
+            pr.ok = false;
+            problems.push(Problem {
+                part: pr.part,
+                kind: ProblemKind::AboveCeiling,
+                message: format!(
+                    "{} reaches {m:.1} m AMSL, above the {ceiling:.1} m ceiling",
+                    pr.part.describe()
+                ),
+                at_m: pr.at_m,
+            });
+        }
+    }
+    for p in &problems {
+        if let Some(pr) = parts.iter_mut().find(|r| r.part == p.part) {
+            pr.ok = false;
+        }
+    }
+
+    // The lowest clearance where the clearance applies (the ground phases of a
+    // climb-out or landing are below it by nature; their parts show their own).
+    let mut min_clearance_m = None;
+    let mut min_clearance_at_m = None;
+    for (c, at) in rule_min.iter().flatten() {
+        if min_clearance_m.is_none_or(|m| *c < m) {
+            min_clearance_m = Some(*c);
+            min_clearance_at_m = Some(*at);
+        }
+    }
+    let max_alt_amsl_m = parts
+        .iter()
+        .filter_map(|p| p.max_alt_amsl_m)
+        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
+    CheckReport {
+        parts,
+        problems,
+        min_clearance_m,
+        min_clearance_at_m,
+        max_alt_amsl_m,
+    }
+}
+
+/// The problems of a path's geometry alone: turns that do not fit their legs, and (AMSL
+/// frames) legs steeper than the limits. Zero-length legs (a vertical climb or descent
+/// at one position) are left to the caller, which knows whether the vehicle can.
+pub fn geometry_problems(path: &FlightPath, mode: AltMode, limits: &CheckLimits) -> Vec<Problem> {
+    let mut problems = Vec::new();
     for t in &path.turns {
         if !t.fits {
             let p = path.points[t.waypoint];
@@ -156,13 +450,12 @@ pub fn check_path(
             });
         }
     }
-
     if let (Some(up), Some(down)) = (limits.max_climb_deg, limits.max_descent_deg)
         && mode == AltMode::Amsl
     {
         for (i, l) in path.leg_len_m.iter().enumerate() {
             if *l < 1e-6 {
-                continue; // a vertical climb or descent at one position (takeoff)
+                continue;
             }
             let dz = path.points[i + 1].alt_m - path.points[i].alt_m;
             let angle = dz.atan2(*l).to_degrees();
@@ -181,187 +474,129 @@ pub fn check_path(
                 });
             }
         }
-    }
-
-    // In the terrain frame the aircraft climbs and descends with the ground: the climb
-    // it needs is the slope of terrain + height above it, measured over a baseline of
-    // a few cells so that single-pixel DEM noise (which the autopilot's own terrain
-    // filter smooths) does not count. Only climbs are limited: an aircraft that cannot
-    // descend as steeply as the ground falls away stays higher above it, which is safe.
-    let slope_base_m = 5.0 * grid.cell_m();
-    let mut slope_anchor: Option<(f64, f64, f64)> = None;
-    let mut slope_flagged: Vec<Part> = Vec::new();
-    let samples = path.samples(step);
-    let last = samples.len().saturating_sub(1);
-    for (k, s) in samples.into_iter().enumerate() {
-        let idx = match parts.iter().position(|p| p.part == s.part) {
-            Some(i) => i,
-            None => {
-                parts.push(PartReport {
-                    part: s.part,
-                    min_clearance_m: None,
-                    at_m: None,
-                    max_alt_amsl_m: None,
-                    ok: true,
-                });
-                parts.len() - 1
-            }
-        };
-        let pr = &mut parts[idx];
-        let radius = match s.part {
-            Part::Leg(_) => None,
-            Part::Turn(wp) => Some(
-                path.turns
-                    .iter()
-                    .find(|t| t.waypoint == wp)
-                    .map_or(path.turn_radius_m, |t| t.radius_m),
-            ),
-            Part::Loiter(_) => Some(path.turn_radius_m),
-        };
-        // Following the terrain, the aircraft's altitude follows the ground along the
-        // track, so only the ground across it (exactly) is held against the sample.
-        // Nothing lies behind the path's start or beyond its end.
-        let reach = match mode {
-            AltMode::Amsl => reach_m(step, margin, radius),
-            AltMode::Agl => 0.0,
-        };
-        let span = (
-            if k == 0 { 0.0 } else { reach },
-            if k == last { 0.0 } else { reach },
-        );
-        let ground = match grid.highest_beside_m(s.x_m, s.y_m, s.dir, span, margin) {
-            Ok(g) => g,
-            Err(why) => {
-                if pr.ok {
-                    problems.push(Problem {
-                        part: s.part,
-                        kind: ProblemKind::UnknownGround,
-                        message: format!(
-                            "ground unknown along {}: the terrain there is {why}",
-                            describe(s.part)
-                        ),
-                        at_m: Some([s.x_m, s.y_m]),
-                    });
-                }
-                pr.ok = false;
+        // A turn arc is shorter than the stretch of the two legs it replaces
+        // (r θ against 2 r tan(θ/2)) but changes altitude as they do, so it climbs or
+        // descends steeper than either leg: by up to 27% at a right angle. A corner
+        // flown tighter than the turn radius (a multirotor's) is flown slowing down,
+        // climbing as the vehicle can at low speed: only full-radius arcs count.
+        for t in &path.turns {
+            if !t.fits
+                || t.tangent_m <= 0.0
+                || t.radius_m <= 0.0
+                || t.radius_m < path.turn_radius_m - 1e-9
+            {
                 continue;
             }
-        };
-        let alt_amsl = match mode {
-            AltMode::Amsl => s.alt_m,
-            AltMode::Agl => match grid.elevation_m(s.x_m, s.y_m) {
-                Ok(h) => h + s.alt_m,
-                Err(_) => continue, // reported above through the corridor
-            },
-        };
-        // A NaN altitude compares false with every limit, so it must be refused here or
-        // it would pass them all.
-        if !alt_amsl.is_finite() {
-            if pr.ok {
-                problems.push(Problem {
-                    part: s.part,
-                    kind: ProblemKind::NonFiniteAltitude,
-                    message: format!("{} has no finite altitude ({alt_amsl})", describe(s.part)),
-                    at_m: Some([s.x_m, s.y_m]),
-                });
+            let theta = t.angle_deg.to_radians();
+            if theta < 1e-9 {
+                continue;
             }
-            pr.ok = false;
-            continue;
-        }
-        if mode == AltMode::Agl
-            && let Some(up) = limits.max_climb_deg
-        {
-            match slope_anchor {
-                Some((ax, ay, az)) => {
-                    let d = (s.x_m - ax).hypot(s.y_m - ay);
-                    if d >= slope_base_m {
-                        let angle = (alt_amsl - az).atan2(d).to_degrees();
-                        if angle > up + 1e-9 && !slope_flagged.contains(&s.part) {
-                            slope_flagged.push(s.part);
-                            problems.push(Problem {
-                                part: s.part,
-                                kind: ProblemKind::TerrainTooSteep,
-                                message: format!(
-                                    "following the terrain along {} needs a {angle:.0}° climb, beyond the \
-                                     {up:.1}° limit (use the relative or AMSL frame, or a higher max_climb)",
-                                    describe(s.part),
-                                ),
-                                at_m: Some([s.x_m, s.y_m]),
-                            });
-                        }
-                        slope_anchor = Some((s.x_m, s.y_m, alt_amsl));
-                    }
+            let squeeze = 2.0 * t.tangent_m / (t.radius_m * theta);
+            let w = t.waypoint;
+            for i in [w - 1, w] {
+                let l = path.leg_len_m[i];
+                if l < 1e-6 {
+                    continue;
                 }
-                None => slope_anchor = Some((s.x_m, s.y_m, alt_amsl)),
+                let dz = path.points[i + 1].alt_m - path.points[i].alt_m;
+                let angle = (squeeze * dz / l).atan().to_degrees();
+                if angle > up + 1e-9 || -angle > down + 1e-9 {
+                    let p = path.points[w];
+                    problems.push(Problem {
+                        part: Part::Turn(w),
+                        kind: ProblemKind::LegTooSteep,
+                        message: format!(
+                            "the {:.0}° turn arc {} at {:.1}° (its legs' {:.1}° over the \
+                             shorter arc), beyond the {:.1}° limit",
+                            t.angle_deg,
+                            if angle > 0.0 { "climbs" } else { "descends" },
+                            angle.abs(),
+                            (dz / l).atan().to_degrees().abs(),
+                            if angle > 0.0 { up } else { down }
+                        ),
+                        at_m: Some([p.x_m, p.y_m]),
+                    });
+                    break;
+                }
             }
         }
-        let clearance = alt_amsl - ground;
-        if pr.min_clearance_m.is_none_or(|c| clearance < c) {
-            pr.min_clearance_m = Some(clearance);
-            pr.at_m = Some([s.x_m, s.y_m]);
-        }
-        pr.max_alt_amsl_m = Some(pr.max_alt_amsl_m.map_or(alt_amsl, |m: f64| m.max(alt_amsl)));
     }
+    problems
+}
 
-    for pr in parts.iter_mut() {
-        if let Some(c) = pr.min_clearance_m
-            && c < limits.clearance_m - 1e-9
-        {
-            pr.ok = false;
-            problems.push(Problem {
-                part: pr.part,
-                kind: ProblemKind::BelowClearance,
-                message: format!(
-                    "{} passes {:.1} m above the ground, below the {:.1} m clearance",
-                    describe(pr.part),
-                    c,
-                    limits.clearance_m
+/// The probes of a path's samples, `step_m` apart, each holding the ground over its
+/// share of the corridor (`margin_m` either side).
+pub fn path_probes(
+    path: &FlightPath,
+    mode: AltMode,
+    step_m: f64,
+    margin_m: f64,
+) -> Vec<Probe<Part>> {
+    let samples = path.samples(step_m);
+    let last = samples.len().saturating_sub(1);
+    samples
+        .into_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let radius = match s.part {
+                Part::Leg(_) => None,
+                Part::Turn(wp) => Some(
+                    path.turns
+                        .iter()
+                        .find(|t| t.waypoint == wp)
+                        .map_or(path.turn_radius_m, |t| t.radius_m),
                 ),
-                at_m: pr.at_m,
-            });
-        }
-        if let (Some(ceiling), Some(m)) = (limits.ceiling_amsl_m, pr.max_alt_amsl_m)
-            && m > ceiling + 1e-9
-        {
-            pr.ok = false;
-            problems.push(Problem {
-                part: pr.part,
-                kind: ProblemKind::AboveCeiling,
-                message: format!(
-                    "{} reaches {m:.1} m AMSL, above the {ceiling:.1} m ceiling",
-                    describe(pr.part)
+                Part::Loiter(_) => Some(path.turn_radius_m),
+            };
+            // Following the terrain, the aircraft's altitude follows the ground along
+            // the track, so only the ground across it (exactly) is held against the
+            // sample. Nothing lies behind the path's start or beyond its end.
+            let reach = match mode {
+                AltMode::Amsl => reach_m(step_m, margin_m, radius),
+                AltMode::Agl => 0.0,
+            };
+            Probe {
+                x_m: s.x_m,
+                y_m: s.y_m,
+                alt_m: s.alt_m,
+                agl: mode == AltMode::Agl,
+                dir: s.dir,
+                follows_terrain: mode == AltMode::Agl,
+                reach_m: (
+                    if k == 0 { 0.0 } else { reach },
+                    if k == last { 0.0 } else { reach },
                 ),
-                at_m: pr.at_m,
-            });
-        }
-    }
+                part: s.part,
+            }
+        })
+        .collect()
+}
+
+/// The sample spacing of a check: the limit's, at most half a DEM cell and
+/// [`MAX_STEP_M`].
+pub fn step_of(grid: &dyn Ground, limits: &CheckLimits) -> f64 {
+    sample_step_m(limits, grid)
+}
+
+/// Check a flight path. `path` altitudes are in `mode`.
+pub fn check_path(
+    path: &FlightPath,
+    mode: AltMode,
+    grid: &dyn Ground,
+    limits: &CheckLimits,
+) -> CheckReport {
+    let geometry = geometry_problems(path, mode, limits);
+    let probes = path_probes(path, mode, step_of(grid, limits), limits.lateral_margin_m);
+    let mut r = check_probes(&probes, grid, limits, &GroundPhases::default());
+    let mut problems = geometry;
+    problems.append(&mut r.problems);
     for p in &problems {
-        if let Some(pr) = parts.iter_mut().find(|r| r.part == p.part) {
+        if let Some(pr) = r.parts.iter_mut().find(|q| q.part == p.part) {
             pr.ok = false;
         }
     }
-
-    let mut min_clearance_m = None;
-    let mut min_clearance_at_m = None;
-    for pr in &parts {
-        if let Some(c) = pr.min_clearance_m
-            && min_clearance_m.is_none_or(|m| c < m)
-        {
-            min_clearance_m = Some(c);
-            min_clearance_at_m = pr.at_m;
-        }
-    }
-    let max_alt_amsl_m = parts
-        .iter()
-        .filter_map(|p| p.max_alt_amsl_m)
-        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
-    CheckReport {
-        parts,
-        problems,
-        min_clearance_m,
-        min_clearance_at_m,
-        max_alt_amsl_m,
-    }
+    r.problems = problems;
+    r
 }
 
 /// Add the loiter circle of `radius_m` around waypoint `wp` of `path` (flown at that
@@ -505,6 +740,37 @@ mod tests {
             y_m: y,
             alt_m: a,
         }
+    }
+
+    #[test]
+    fn a_climbing_turn_arc_is_steeper_than_its_leg() {
+        // 200 m up over a 1000 m leg (11.3°), then a right-angle turn at a 100 m
+        // radius onto a level leg. The arc replaces 2 x 100 tan 45° = 200 m of the
+        // polyline, of which the last 100 m climb 20 m, by 100 π/2 = 157.1 m of arc,
+        // half of it (78.5 m) over that climbing stretch: 20 / 78.5 is a 14.3° climb.
+        let path = |climb: f64| {
+            FlightPath::new(
+                vec![
+                    pt(0.0, 0.0, 300.0),
+                    pt(1000.0, 0.0, 300.0 + climb),
+                    pt(1000.0, 1000.0, 300.0 + climb),
+                ],
+                100.0,
+            )
+        };
+        let mut l = limits(0.0);
+        l.max_climb_deg = Some(12.0);
+        let p = geometry_problems(&path(200.0), AltMode::Amsl, &l);
+        assert_eq!(p.len(), 1, "{p:?}");
+        assert_eq!(
+            (p[0].part, p[0].kind),
+            (Part::Turn(1), ProblemKind::LegTooSteep)
+        );
+        let want = (0.2f64 * 200.0 / (100.0 * std::f64::consts::FRAC_PI_2)).atan();
+        assert!((want.to_degrees() - 14.29).abs() < 0.01);
+        assert!(p[0].message.contains("14.3°"), "{}", p[0].message);
+        // 150 m up (8.5° on the leg, 10.8° on the arc) passes.
+        assert!(geometry_problems(&path(150.0), AltMode::Amsl, &l).is_empty());
     }
 
     #[test]

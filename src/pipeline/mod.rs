@@ -11,6 +11,7 @@
 //! The CLI (`mavplan plan`, `mavplan route`), the tests and the benchmarks all plan
 //! through here, so they plan the same way for the same request.
 
+mod climbout;
 mod files;
 mod request;
 
@@ -26,8 +27,9 @@ use crate::mission::build::{
     loiter_radius_flown_m,
 };
 use crate::mission::check::CheckLimits;
+use crate::mission::flight::{FlightError, FlightSettings, build_flight};
 use crate::mission::flight_path::{AltMode, PathPoint};
-use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission};
+use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
@@ -111,6 +113,12 @@ pub struct JobTimes {
 pub struct CheckedMission {
     pub mission: Mission,
     pub check: MissionCheck,
+    /// For `end = "rtl"`: the RTL altitude (metres above home) the return was checked
+    /// at, the request's or the lowest that clears the way home.
+    pub rtl_alt_above_home_m: Option<f64>,
+    /// The whole flight as flown, `(lat_deg, lon_deg, alt_amsl_m)`: take-off, helices,
+    /// legs and turns, approach or return (what the GeoJSON and KML draw).
+    pub flown_path_amsl: Vec<(f64, f64, f64)>,
     pub waypoints_s: f64,
     pub check_s: f64,
 }
@@ -125,6 +133,10 @@ pub struct PlannedMission {
     pub route_local: RouteLocal,
     /// The terrain check of the mission as written, read back.
     pub check: MissionCheck,
+    /// The RTL altitude (metres above home) the return home was checked at.
+    pub rtl_alt_above_home_m: Option<f64>,
+    /// The whole flight as flown, `(lat_deg, lon_deg, alt_amsl_m)`.
+    pub flown_path_amsl: Vec<(f64, f64, f64)>,
     pub times: JobTimes,
 }
 
@@ -419,18 +431,130 @@ pub fn mission_from_curve(
         end: r.end,
         loiter_radius_m,
     };
-    let mission = build_mission(home, &geo_wps, &build)?;
+    let base = build_mission(home, &geo_wps, &build)?;
     let waypoints_s = clock.elapsed().as_secs_f64();
-    // The check runs on the mission as the .plan file holds it, read back.
+    // The check runs on the mission as the .plan file holds it, read back, and covers
+    // the whole flight: the climb-out, the landing or the return home included.
     let clock = Instant::now();
-    let reread = formats::plan::read_plan(&formats::plan::write_plan(&mission)?)?;
-    let check = check_mission(&reread, grid, &t.frame, &limits, a, a.turn_radius_m)?;
+    let mut ctx = climbout::Context {
+        terrain: t,
+        limits,
+        aircraft: a,
+        settings: FlightSettings {
+            turn_radius_m: a.turn_radius_m,
+            climb_deg: a.max_climb_deg,
+            descent_deg: a.max_descent_deg,
+            rtl_alt_above_home_m: r.rtl_alt_above_home_m,
+            rtl_loiter_radius_m: default_loiter_radius_m(a),
+        },
+        frame: r.frame,
+        home,
+    };
+    let goal_xy = xy.last().map(|p| [p.0, p.1]).unwrap_or([sx, sy]);
+    // The straight line home from the goal flies when the RTL altitude it needs is
+    // known, under the ceiling, and (when the operator set one) under the one set.
+    let mut straight_home = true;
+    if r.end == EndAction::Rtl {
+        let circle = (a.kind == VehicleKind::FixedWing).then(|| default_loiter_radius_m(a));
+        let need = climbout::rtl_alt_needed(&ctx, goal_xy, [sx, sy], circle);
+        straight_home = need.is_some_and(|h| {
+            home.alt_amsl_m + h <= r.ceiling_amsl_m
+                && r.rtl_alt_above_home_m.is_none_or(|set| set >= h)
+        });
+        if r.rtl_alt_above_home_m.is_none() {
+            ctx.settings.rtl_alt_above_home_m = need;
+        }
+    }
+    let mut chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
+        let (dx, dy) = t.frame.to_local(r.direction)?;
+        let w1 = [wps_local[1].x_m, wps_local[1].y_m, geo_wps[1].alt_amsl_m];
+        let climbed = climbout::best_of(
+            &ctx,
+            climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], w1)?,
+        )?;
+        let mut chosen = match climbed {
+            Some(c) => c,
+            None => ctx.check(base)?,
+        };
+        if r.end == EndAction::Land {
+            let n = wps_local.len();
+            let before = if n >= 2 {
+                [xy[n - 2].0, xy[n - 2].1]
+            } else {
+                [sx, sy]
+            };
+            let landed = climbout::landings(&ctx, &chosen.mission, before, goal_xy)?;
+            if let Some(l) = climbout::best_of(&ctx, landed)? {
+                chosen = l;
+            }
+        }
+        chosen
+    } else {
+        ctx.check(base)?
+    };
+    let mut back_along_route = false;
+    let straight_rtl = ctx.settings.rtl_alt_above_home_m;
+    if !straight_home
+        && let Some((c, _)) = climbout::returns_along_route(
+            &mut ctx,
+            &chosen.mission,
+            [sx, sy],
+            r.ceiling_amsl_m,
+            r.rtl_alt_above_home_m,
+        )?
+    {
+        // Kept when it does no worse than the straight return (which fails).
+        if c.check.problems.len() <= chosen.check.problems.len() {
+            chosen = c;
+            back_along_route = true;
+        } else {
+            ctx.settings.rtl_alt_above_home_m = straight_rtl;
+        }
+    }
+    let mut check = chosen.check;
+    if back_along_route {
+        check.notes.push(
+            "the straight line home from the goal does not clear the ground under the \
+             ceiling: the mission flies the route back and returns to launch from nearer home"
+                .into(),
+        );
+    }
+    if r.end == EndAction::Rtl && ctx.settings.rtl_alt_above_home_m.is_none() {
+        check
+            .notes
+            .push("the ground on the way home is unknown: no RTL altitude clears it".into());
+    }
+    let flown_path_amsl = flown_path(t, &chosen.mission, a, &ctx.settings)?;
     Ok(CheckedMission {
-        mission,
+        mission: chosen.mission,
         check,
+        rtl_alt_above_home_m: ctx.settings.rtl_alt_above_home_m,
+        flown_path_amsl,
         waypoints_s,
         check_s: clock.elapsed().as_secs_f64(),
     })
+}
+
+/// The flight the check modelled, as a drawing: one point a DEM cell apart (at least
+/// 10 m), so that every helix and turn shows its shape.
+fn flown_path(
+    t: &Terrain,
+    m: &Mission,
+    a: &crate::mission::Aircraft,
+    settings: &FlightSettings,
+) -> Result<Vec<(f64, f64, f64)>, MissionError> {
+    let flight = build_flight(m, a, t.ground(), &t.frame, settings).map_err(|e| match e {
+        FlightError::Mission(b) => MissionError::Build(b),
+        FlightError::Terrain(e) => MissionError::Terrain(e),
+    })?;
+    let pts = flight.drawn_path(t.grid.cell_m().max(10.0), t.ground());
+    let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p[0], p[1])).collect();
+    Ok(t.frame
+        .to_wgs84_many(&xy)?
+        .into_iter()
+        .zip(&pts)
+        .map(|(g, p)| (g.lat_deg, g.lon_deg, p[2]))
+        .collect())
 }
 
 /// The main job: route, waypoints, mission, check. A mission that fails its check
@@ -454,6 +578,8 @@ pub fn plan_mission(
         },
         route_local,
         check: checked.check,
+        rtl_alt_above_home_m: checked.rtl_alt_above_home_m,
+        flown_path_amsl: checked.flown_path_amsl,
     };
     if planned.check.ok() {
         Ok(planned)

@@ -75,6 +75,10 @@ pub struct MissionRequest {
     pub end: EndAction,
     /// Loiter circle radius at the goal; `None`: the vehicle's default.
     pub loiter_radius_m: Option<f64>,
+    /// For `end = "rtl"`: the autopilot's RTL altitude, metres above home (RTL_ALTITUDE
+    /// on ArduPlane, RTL_ALT on ArduCopter, RTL_RETURN_ALT on PX4); `None`: the lowest
+    /// that keeps the clearance on the straight line home.
+    pub rtl_alt_above_home_m: Option<f64>,
     /// Half-width of the corridor whose ground counts, either side of the track.
     pub lateral_margin_m: f64,
     /// Largest distance of a leg from the planned curve.
@@ -109,6 +113,7 @@ impl MissionRequest {
             firmware: Firmware::Px4,
             end: EndAction::Loiter,
             loiter_radius_m: None,
+            rtl_alt_above_home_m: None,
             lateral_margin_m: Self::DEFAULT_LATERAL_MARGIN_M,
             max_deviation_m: Self::DEFAULT_MAX_DEVIATION_M,
             planner: PlannerSettings::default(),
@@ -233,6 +238,12 @@ impl MissionRequest {
                 self.floor_amsl_m,
                 altitude,
                 self.floor_amsl_m.is_none_or(alt),
+            ),
+            (
+                "rtl_alt",
+                self.rtl_alt_above_home_m,
+                "a height of 0 to 10000 m above home",
+                self.rtl_alt_above_home_m.is_none_or(dist),
             ),
             (
                 "cell",
