@@ -26,8 +26,9 @@ pub use convergence::{CONVERGENCE_SIZE, convergence_png};
 pub use map::{MAP_SIZE, MapLayout, map_png, map_png_with_layout};
 pub use profile::{PROFILE_SIZE, profile_png};
 
-use crate::mission::build::{flown_route, to_path_points};
-use crate::mission::flight_path::{AltMode, FlightPath};
+use crate::mission::build::default_loiter_radius_m;
+use crate::mission::flight::{FlightSettings, build_flight};
+use crate::mission::flight_path::AltMode;
 use crate::mission::mission_check::MissionCheck;
 use crate::mission::{Aircraft, Mission};
 use crate::pipeline::{MissionRequest, PlannedMission, Terrain};
@@ -127,60 +128,56 @@ pub struct Scene<'a> {
 }
 
 impl<'a> Scene<'a> {
-    /// The scene of a mission on a terrain: its flown path with `turn_radius_m`
-    /// fillets, sampled at most `step` apart (a fraction of the path, never finer than
-    /// half a DEM cell), and S and G at the ends of the flown path.
+    /// The scene of a mission on a terrain: its whole flight as flown (take-off or
+    /// climb-out, legs and turn arcs, helices and loiters, approach or return), sampled
+    /// about 2000 times (never finer than half a DEM cell), and S and G at the first
+    /// and last waypoints.
     pub fn of_mission(
         name: &str,
         terrain: &'a Terrain,
         mission: &Mission,
         aircraft: &Aircraft,
+        settings: &FlightSettings,
         clearance_m: f64,
         check: Option<&MissionCheck>,
     ) -> Result<Scene<'a>, RenderError> {
-        let route =
-            flown_route(mission, aircraft).map_err(|e| RenderError::Mission(e.to_string()))?;
-        let pos: Vec<_> = route.points.iter().map(|p| p.pos).collect();
-        let local = terrain
-            .frame
-            .to_local_many(&pos)
-            .map_err(|e| RenderError::Mission(e.to_string()))?;
         let ground = terrain.ground();
-        let amsl = |x: f64, y: f64, alt: f64| match route.mode {
+        let flight = build_flight(mission, aircraft, ground, &terrain.frame, settings)
+            .map_err(|e| RenderError::Mission(e.to_string()))?;
+        let amsl = |x: f64, y: f64, alt: f64| match flight.mode {
             AltMode::Amsl => alt,
             AltMode::Agl => ground.elevation_m(x, y).map_or(f64::NAN, |g| g + alt),
         };
-        let waypoints: Vec<FlownWaypoint> = route
+        let waypoints: Vec<FlownWaypoint> = flight
             .points
             .iter()
-            .zip(&local)
-            .map(|(p, &(x, y))| FlownWaypoint {
-                x_m: x,
-                y_m: y,
-                alt_amsl_m: amsl(x, y, p.alt_m),
+            .map(|p| FlownWaypoint {
+                x_m: p.x_m,
+                y_m: p.y_m,
+                alt_amsl_m: amsl(p.x_m, p.y_m, p.alt_m),
                 item: p.item,
-                loiter_radius_m: p.loiter_radius_m,
+                // The whole flight's drawn path already holds every circle as flown.
+                loiter_radius_m: None,
             })
             .collect();
-        let fp = FlightPath::new(to_path_points(&route, &local), aircraft.turn_radius_m);
-        // About 2000 samples along the path: finer than the profile's pixels.
-        let step = (fp.flown_length_m() / 2000.0)
+        // About 2000 samples along the flight: finer than the profile's pixels.
+        let step = (flight.length_m() / 2000.0)
             .max(0.5 * ground.cell_m())
             .max(1.0);
         let mut flown = Vec::new();
         let mut dist_m = 0.0;
         let mut last: Option<(f64, f64)> = None;
-        for s in fp.samples(step) {
+        for q in flight.drawn_path(step, ground) {
             if let Some((px, py)) = last {
-                dist_m += (s.x_m - px).hypot(s.y_m - py);
+                dist_m += (q[0] - px).hypot(q[1] - py);
             }
-            last = Some((s.x_m, s.y_m));
+            last = Some((q[0], q[1]));
             flown.push(FlownSample {
-                x_m: s.x_m,
-                y_m: s.y_m,
+                x_m: q[0],
+                y_m: q[1],
                 dist_m,
-                alt_amsl_m: amsl(s.x_m, s.y_m, s.alt_m),
-                ground_m: ground.elevation_m(s.x_m, s.y_m).unwrap_or(f64::NAN),
+                alt_amsl_m: q[2],
+                ground_m: ground.elevation_m(q[0], q[1]).unwrap_or(f64::NAN),
             });
         }
         let mut marks = Vec::new();
@@ -224,6 +221,13 @@ impl<'a> Scene<'a> {
             terrain,
             &planned.mission,
             &request.aircraft,
+            &FlightSettings {
+                turn_radius_m: request.aircraft.turn_radius_m,
+                climb_deg: request.aircraft.max_climb_deg,
+                descent_deg: request.aircraft.max_descent_deg,
+                rtl_alt_above_home_m: request.rtl_alt_above_home_m,
+                rtl_loiter_radius_m: default_loiter_radius_m(&request.aircraft),
+            },
             request.clearance_m,
             Some(&planned.check),
         )?;

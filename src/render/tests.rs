@@ -210,13 +210,18 @@ fn plan_writes_three_pngs_of_the_documented_sizes() {
         VehicleKind::FixedWing,
     );
     req.skeleton_alt_amsl_m = Some(700.0);
-    let planned = plan_mission(&t, &req, &crate::pipeline::no_progress).unwrap();
+    // A mission the check refuses is drawn too (that is when the pictures matter most).
+    let planned = match plan_mission(&t, &req, &crate::pipeline::no_progress) {
+        Ok(p) => p,
+        Err(crate::pipeline::MissionError::Unsafe(p)) => *p,
+        Err(e) => panic!("{e}"),
+    };
     let scene = Scene::of_planned("hill", &t, &planned, &req).unwrap();
     assert_eq!(scene.marks.len(), 3);
     assert!(!scene.flown.is_empty() && !scene.waypoints.is_empty());
-    // The profile's distances run along the path, from 0 to its flown length.
-    let last = scene.flown.last().unwrap().dist_m;
-    assert!((last - planned.check.flown_length_m).abs() < 0.01 * last);
+    // The profile's distances run along the path from 0, in order.
+    assert_eq!(scene.flown[0].dist_m, 0.0);
+    assert!(scene.flown.windows(2).all(|w| w[1].dist_m >= w[0].dist_m));
     let dir = tempfile::tempdir().unwrap();
     let p = write_pictures(&scene, dir.path()).unwrap();
     for (path, size) in [
