@@ -206,7 +206,12 @@ fn action() -> impl Strategy<Value = Action> {
         12 => any::<bool>().prop_map(|to_vehicle| Action::Pass { to_vehicle }),
         2 => any::<bool>().prop_map(|to_vehicle| Action::Drop { to_vehicle }),
         10 => (peer(), structured()).prop_map(|(from, msg)| Action::Msg { from, msg: Box::new(msg) }),
-        3 => (peer(), raw()).prop_filter_map("undecodable", |(from, m)| m.map(|msg| Action::Msg { from, msg: Box::new(msg) })),
+        // Payloads rust-mavlink refuses to decode never reach a machine (as on a real
+        // link): they become a moment of silence, not a rejected case.
+        3 => (peer(), raw()).prop_map(|(from, m)| match m {
+            Some(msg) => Action::Msg { from, msg: Box::new(msg) },
+            None => Action::Wait(0),
+        }),
         4 => prop_oneof![0u32..50, 0u32..3_000, 0u32..60_000].prop_map(Action::Wait),
         1 => Just(Action::Cancel),
     ]

@@ -366,7 +366,17 @@ pub fn build_flight(
                     None => ground_at(home).unwrap_or(alt),
                 }
             };
-            f.launch_m = Some(home);
+            // The launch field is exempt from the ground beside it only for a climb:
+            // a take-off to below where the aircraft stands is held to the clearance
+            // from its first metre (it would be in the ground).
+            if alt >= start_alt {
+                f.launch_m = Some(home);
+            } else {
+                f.notes.push(format!(
+                    "item {k}: the take-off altitude is {:.1} m below where the aircraft starts",
+                    start_alt - alt
+                ));
+            }
             let part = FlightPart::Takeoff(k);
             if fixed_wing && it.command == cmd::NAV_TAKEOFF {
                 let at = (it.lat_e7 != 0 || it.lon_e7 != 0).then_some(xy);
