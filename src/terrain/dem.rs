@@ -371,7 +371,7 @@ impl Dem {
         let frame = LocalFrame::utm_for(centre)?;
         let [px, py] = self.pixel_size_m()?;
         let cell_m = 0.5 * (px + py);
-        self.check_warp_size(cell_m)?;
+        self.check_warp_size(&frame, cell_m)?;
         let raster = self.warp_to(&frame, cell_m)?;
         Ok((ElevationGrid { raster }, frame))
     }
@@ -411,7 +411,12 @@ impl Dem {
         }
         let frame = LocalFrame::utm_for(self.centre_wgs84()?)?;
         let [px, py] = self.pixel_size_m()?;
-        let cell_m = 0.5 * (px + py);
+        self.footprint_cells(&frame, 0.5 * (px + py))
+    }
+
+    /// Cells of `cell_m` in the bounding box of the DEM's footprint in `frame`.
+    fn footprint_cells(&self, frame: &LocalFrame, cell_m: f64) -> Result<f64, TerrainError> {
+        let r = &self.raster;
         let n = 16;
         let (w, h) = (r.width as f64, r.height as f64);
         let mut outline = Vec::with_capacity(4 * n);
@@ -438,8 +443,8 @@ impl Dem {
     /// [`MAX_DEM_PIXELS`]: a DEM's footprint in the local frame can hold more cells
     /// than the DEM has pixels (a DEM far from its UTM zone's central meridian, whose
     /// footprint turns and so fills less of its bounding box).
-    fn check_warp_size(&self, cell_m: f64) -> Result<(), TerrainError> {
-        let pixels = self.warped_pixels()?;
+    fn check_warp_size(&self, frame: &LocalFrame, cell_m: f64) -> Result<(), TerrainError> {
+        let pixels = self.footprint_cells(frame, cell_m)?;
         if pixels.is_nan() || pixels > MAX_DEM_PIXELS as f64 {
             return Err(TerrainError::Refused {
                 path: self.path.display().to_string(),
