@@ -5,6 +5,7 @@
 pub mod aircraft;
 pub mod build;
 pub mod check;
+pub mod fence;
 pub mod flight;
 pub mod flight_path;
 pub mod mission_check;

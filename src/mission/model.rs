@@ -246,6 +246,12 @@ pub struct Mission {
     pub vehicle_type: u8,
     pub cruise_speed_m_s: f64,
     pub hover_speed_m_s: f64,
+    /// The geofence the vehicle keeps beside the mission (empty when none).
+    #[serde(default)]
+    pub fence: crate::mission::fence::Geofence,
+    /// Rally points: where RTL goes instead of straight home (none when empty).
+    #[serde(default)]
+    pub rally: Vec<crate::mission::fence::RallyPoint>,
 }
 
 impl Mission {
@@ -257,6 +263,8 @@ impl Mission {
             vehicle_type,
             cruise_speed_m_s: 15.0,
             hover_speed_m_s: 5.0,
+            fence: Default::default(),
+            rally: Vec::new(),
         }
     }
 
