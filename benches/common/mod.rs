@@ -1,13 +1,25 @@
-//! The shipped Rainier mission (`missions/rainier.toml`) as the benchmarks plan it,
-//! through the same library wiring as `mavplan plan`.
+//! The shipped Rainier mission (`missions/rainier.toml`) as the benchmarks plan it:
+//! read by the same spec reader as `mavplan plan`, planned through the same library
+//! wiring, so a change to the shipped spec is a change to what is measured.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use mavplan::mission::VehicleKind;
-use mavplan::{MissionRequest, Terrain, Wgs84};
+use mavplan::cli::spec::{PlanOptions, job_from, parse_spec};
+use mavplan::{MissionRequest, Terrain};
 
-pub fn rainier_dem() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("dem/mt_rainier_srtm3_epsg4326.tif")
+fn rainier_spec() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/rainier.toml")
+}
+
+fn rainier_job() -> mavplan::cli::spec::Job {
+    let path = rainier_spec();
+    let text = std::fs::read_to_string(&path).expect("missions/rainier.toml");
+    let spec = parse_spec(&text, &path).unwrap_or_else(|e| panic!("rainier spec: {e:?}"));
+    job_from(spec, PlanOptions::default()).unwrap_or_else(|e| panic!("rainier spec: {e:?}"))
+}
+
+pub fn rainier_dem() -> PathBuf {
+    rainier_job().dem
 }
 
 pub fn rainier_terrain() -> Terrain {
@@ -15,16 +27,5 @@ pub fn rainier_terrain() -> Terrain {
 }
 
 pub fn rainier_request() -> MissionRequest {
-    let mut r = MissionRequest::new(
-        Wgs84::new(46.99, -121.92).unwrap(),
-        Wgs84::new(46.98, -121.90).unwrap(),
-        Wgs84::new(46.62, -121.58).unwrap(),
-        150.0,
-        2900.0,
-        VehicleKind::FixedWing,
-    );
-    r.skeleton_alt_amsl_m = Some(2400.0);
-    r.aircraft.turn_radius_m = 400.0;
-    r.planner.seed = 1;
-    r
+    rainier_job().request
 }
