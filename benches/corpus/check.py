@@ -177,12 +177,64 @@ def circle(centre: np.ndarray, radius: float, alt: float, step: float) -> np.nda
                  np.full(k, alt), a + math.pi / 2]
 
 
+def helix(prev: np.ndarray, centre: np.ndarray, radius: float, ccw: float, z_in: float,
+          z_top: float, nxt: np.ndarray, climb_deg: float, step: float):
+    """Samples of a NAV_LOITER_TO_ALT flown from `prev`: the straight leg to the circle's
+    entry tangent point at `z_in`, the circle (counter-clockwise when ccw = +1) climbing at
+    `climb_deg` until `z_top`, then on round at `z_top` to the tangent point whose heading
+    points at `nxt` (param1 = 1: leave on the heading of the next leg). Returns the samples
+    (x, y, z, tangent angle) before the exit and the exit point."""
+
+    def tangent_angle(p: np.ndarray, entry: bool) -> float:
+        d = max(float(np.hypot(*(p - centre))), radius)
+        beta = math.acos(min(1.0, radius / d))
+        base = math.atan2(p[1] - centre[1], p[0] - centre[0])
+        # Arriving counter-clockwise touches at base + beta, leaving at base - beta.
+        return base + (beta if entry else -beta) * ccw
+
+    a_in = tangent_angle(prev, True)
+    t_in = centre + radius * np.array([math.cos(a_in), math.sin(a_in)])
+    out = []
+    leg = float(np.hypot(*(t_in - prev)))
+    if leg > 1e-6:
+        k = max(2, int(math.ceil(leg / step)) + 1)
+        f = np.linspace(0, 1, k)
+        ang = math.atan2(*(t_in - prev)[::-1])
+        out.append(np.c_[prev[0] + (t_in[0] - prev[0]) * f, prev[1] + (t_in[1] - prev[1]) * f,
+                         np.full(k, z_in), np.full(k, ang)])
+    climb_arc = max(0.0, z_top - z_in) / math.tan(math.radians(climb_deg))
+    a_out = tangent_angle(nxt, False)
+    # Sweep from the entry, climbing, then on to the first exit angle after the climb.
+    swept_climb = climb_arc / radius
+    rest = ((a_out - (a_in + ccw * swept_climb)) * ccw) % (2 * math.pi)
+    total = swept_climb + rest
+    k = max(8, int(math.ceil(radius * total / step)) + 1)
+    sweep = np.linspace(0, total, k)
+    a = a_in + ccw * sweep
+    z = np.minimum(z_in + radius * sweep * math.tan(math.radians(climb_deg)), max(z_top, z_in))
+    out.append(np.c_[centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), z,
+                     a + ccw * math.pi / 2])
+    exit_pt = centre + radius * np.array([math.cos(a_out), math.sin(a_out)])
+    return np.concatenate(out), exit_pt
+
+
 def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
                   clearance: float, ceiling: float, turn_radius: float,
-                  lateral_margin: float, fixed_wing: bool, start_z: float) -> dict:
+                  lateral_margin: float, fixed_wing: bool, start_z: float,
+                  max_climb_deg: float = 12.0) -> dict:
+    """Clearance of the flight a `.waypoints` file describes.
+
+    A fixed wing's climb-out is flown as it is written: from home (on the ground) along
+    the take-off line to the NAV_TAKEOFF point, on through any waypoints before a
+    NAV_LOITER_TO_ALT, round that helix (climbing at `max_climb_deg`, the aircraft's
+    limit) and out on the tangent towards the next waypoint. Until the climb-out first
+    has the clearance it must only stay above the ground (`climbout_min_agl_m` >= 0);
+    from then on, and for the whole route, the clearance holds.
+    """
     items = read_wpl(wpl)
     home = items[0]
     pos = []
+    helices = {}  # index in pos of a NAV_LOITER_TO_ALT -> (radius, ccw)
     loiter_r = 0.0
     for it in items[1:]:
         if it.cmd not in POSITIONAL:
@@ -193,6 +245,13 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
         lat, lon = it.lat, it.lon
         if (lat == 0 and lon == 0) or math.isnan(lat) or math.isnan(lon):
             lat, lon = home.lat, home.lon  # a take-off without a position climbs at home
+        if it.cmd == 22 and fixed_wing and not pos:
+            pos.append((home.lon, home.lat, home.alt))  # the take-off run starts at home
+        if it.cmd == 31:
+            r = abs(it.params[1]) or turn_radius
+            # MAVLink: a positive loiter radius is clockwise, negative counter-clockwise.
+            helices[len(pos)] = (max(r, turn_radius) if fixed_wing else r,
+                                 -1.0 if it.params[1] >= 0 else 1.0)
         pos.append((lon, lat, alt))
         if it.cmd == 17:
             r = abs(it.params[2])
@@ -202,10 +261,34 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
     alts = np.array([p[2] for p in pos])
     # The cell the check must resolve: the DEM's smaller pixel side in metres.
     step = native.cell_m / 2
-    path = flown_path(xy, alts, turn_radius, step)
+    # The climb-out ends where the last helix is left (or at the take-off point when
+    # there is no helix); pieces are polylines with fillets, joined at the helices.
+    pieces = []
+    climb_end = 0
+    first = 0
+    for h in sorted(helices):
+        if h > first:
+            pieces.append(flown_path(xy[first:h], alts[first:h], turn_radius, step))
+        r, ccw = helices[h]
+        prev = xy[h - 1] if h > 0 else xy[h]
+        nxt = xy[h + 1] if h + 1 < len(xy) else xy[h]
+        z_in = alts[h - 1] if h > 0 else alts[h]
+        samples_h, exit_pt = helix(prev, xy[h], r, ccw, z_in, alts[h], nxt, max_climb_deg, step)
+        pieces.append(samples_h)
+        climb_end = sum(len(p) for p in pieces)
+        xy = xy.copy()
+        xy[h] = exit_pt  # the route on from the helix starts at its exit tangent point
+        first = h
+    pieces.append(flown_path(xy[first:], alts[first:], turn_radius, step))
+    path = np.concatenate(pieces)
+    if not helices and fixed_wing and len(pos) > 1:
+        # A straight climb-out: from home past the take-off point to the first waypoint.
+        end = xy[min(2, len(xy) - 1)]
+        climb_end = max(1, int(np.argmin(np.hypot(path[:, 0] - end[0], path[:, 1] - end[1]))))
     length_m = float(np.sum(np.sqrt(np.sum(np.diff(path[:, :3], axis=0) ** 2, axis=1))))
-    # The take-off climbs straight up from where OMPL's start is to the first item.
-    length_m += max(0.0, alts[0] - start_z)
+    if not fixed_wing:
+        # The take-off climbs straight up from where OMPL's start is to the first item.
+        length_m += max(0.0, alts[0] - start_z)
     samples = path
     if loiter_r > 0:
         samples = np.concatenate([path, circle(xy[-1], loiter_r, alts[-1], step)])
@@ -227,12 +310,29 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
     ground = native.bilinear(px, py).reshape(X.shape)
     ground = np.where(np.isnan(ground), np.inf, ground)
     worst_ground = ground.max(axis=1)
-    agl = samples[:, 2] - worst_ground
-    i = int(np.argmin(agl))
+    if fixed_wing and climb_end > 0:
+        # The launch field (within a DEM cell or the lateral margin of home, whichever is
+        # more) is the operator's to choose: a DEM cannot resolve a runway, so there only
+        # the ground under the track counts, not the ground beside it.
+        site_m = max(native.cell_m, lateral_margin)
+        near = np.hypot(samples[:, 0] - xy[0][0], samples[:, 1] - xy[0][1]) <= site_m
+        near[climb_end:] = False
+        centre = ground[:, offs.size // 2]
+        worst_ground = np.where(near, centre, worst_ground)
+    agl_all = samples[:, 2] - worst_ground
+    # The climb-out: above the ground until it first has the clearance, then the route's rule.
+    climb = agl_all[:climb_end]
+    reached = np.nonzero(climb >= clearance)[0]
+    low_end = int(reached[0]) if len(reached) else climb_end
+    climbout_min_agl = float(climb[:low_end].min()) if low_end > 0 else None
+    agl = agl_all[low_end:]
+    i = int(np.argmin(agl)) + low_end
+    agl = agl_all
     at = grid.to_wgs84(samples[i:i + 1, :2])[0]
     return dict(min_clearance_m=float(agl[i]) if math.isfinite(agl[i]) else None,
                 min_clearance_at=f"{at[1]:.6f},{at[0]:.6f}",
                 unknown_ground=bool(np.isinf(worst_ground).any()),
+                climbout_min_agl_m=climbout_min_agl,
                 margin_m=float(agl[i] - clearance) if math.isfinite(agl[i]) else None,
                 max_alt_m=float(samples[:, 2].max()), over_ceiling_m=float(samples[:, 2].max() - ceiling),
                 length_m=length_m, samples=int(X.size), step_m=step)

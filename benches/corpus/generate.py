@@ -4,7 +4,9 @@
 For each shipped DEM it draws missions of the kind a new user brings: start and goal
 on valley floors far apart, the straight line between them blocked by a ridge, and a
 ceiling either below that ridge ("around": the route must go round it) or above it
-("over"). The direction point is a few hundred metres from the start. Clearance and
+("over"). The direction point is a few hundred metres from the start: for a multirotor
+towards the goal within 60 degrees; for a fixed wing, which takes off along it, down the
+valley as an operator would launch it (`launch_direction`). Clearance and
 turn radius are drawn per DEM from ranges that suit its cell size and relief.
 
 Every mission is solvable in principle, at the DEM's own resolution: the highest
@@ -142,6 +144,54 @@ class Dem:
         return hi
 
 
+# mavplan's fixed-wing defaults: NAV_TAKEOFF climbs along the start -> direction line at
+# 12 degrees to 60 m above the start; the climb-out may go on straight at that angle.
+FW_MAX_CLIMB_DEG = 12.0
+FW_TAKEOFF_AGL_M = 60.0
+LAUNCH_HORIZON_M = 4000.0
+
+
+def launch_direction(dem: Dem, s: np.ndarray, ground_s: float, goal_bearing: float,
+                     dist_m: float) -> np.ndarray | None:
+    """The direction point an operator launching a fixed wing would give: down the valley.
+
+    For headings 5 degrees apart, how far a straight climb at the aircraft's limit from the
+    start stays above the margin-wide ground (up to 4 km); a heading must at least carry the
+    take-off to its altitude with 1 m to spare. Of the headings that run at least 80 % as far
+    as the best, the one nearest the goal's bearing; the point `dist_m` along it.
+    """
+    slope = math.tan(math.radians(FW_MAX_CLIMB_DEG - 0.2))
+    need_m = FW_TAKEOFF_AGL_M / slope
+    step = dem.g.cell_m / 2
+    site_m = max(dem.g.cell_m, LATERAL_MARGIN_M)
+    d = np.arange(step, LAUNCH_HORIZON_M + step, step)
+    runs = []
+    for deg in range(0, 360, 5):
+        a = math.radians(deg)
+        x = s[0] + d * math.cos(a)
+        y = s[1] + d * math.sin(a)
+        fx = (x - dem.g.x0) / dem.g.cell_m - 0.5
+        fy = (dem.g.y0 - y) / dem.g.cell_m - 0.5
+        # mavplan's launch field: within a cell or the lateral margin of the start only
+        # the ground under the track counts; beyond it the ground across the margin.
+        ground = np.where(d <= site_m, demgrid.bilinear(dem.g.h, fx, fy),
+                          demgrid.bilinear(dem.hmax, fx, fy))
+        ground = np.where(np.isnan(ground), np.inf, ground)
+        below = np.nonzero(ground + 1.0 > ground_s + d * slope)[0]
+        run = d[below[0]] - step if len(below) else LAUNCH_HORIZON_M
+        runs.append((run, a))
+    best_run = max(r for r, _ in runs)
+    if best_run < need_m:
+        return None
+    ok = [a for r, a in runs if r >= 0.8 * best_run]
+
+    def off(a: float) -> float:
+        return abs((a - goal_bearing + math.pi) % (2 * math.pi) - math.pi)
+
+    a = min(ok, key=off)
+    return s + dist_m * np.array([math.cos(a), math.sin(a)])
+
+
 def round_up(v: float, step: float = 10.0) -> float:
     return math.ceil(v / step) * step
 
@@ -197,8 +247,8 @@ def draw_mission(dem: Dem, prof: dict, kind: str, rng: np.random.Generator):
         if skel >= ceiling:
             why["skeleton_alt above the ceiling"] += 1
             continue
-        # The take-off climbs straight up to max(takeoff_agl, clearance) above the start
-        # (mavplan's defaults: 60 m fixed wing, 30 m multirotor): under the ceiling too.
+        # The take-off reaches max(takeoff_agl, clearance) above the start (mavplan's
+        # defaults: 60 m fixed wing, 30 m multirotor) under the ceiling too.
         takeoff = max(60.0 if prof["vehicle"] == "fixed-wing" else 30.0, clearance)
         if hs + takeoff + 5.0 > ceiling:
             why["take-off above the ceiling"] += 1
@@ -227,6 +277,11 @@ def draw_mission(dem: Dem, prof: dict, kind: str, rng: np.random.Generator):
         if best is None:
             why["no direction point"] += 1
             continue
+        if prof["vehicle"] == "fixed-wing":
+            best = launch_direction(dem, s, hs, bearing, float(np.hypot(*(best - s))))
+            if best is None:
+                why["no take-off heading"] += 1
+                continue
         return dict(kind=kind, start=s, goal=t, direction=best, clearance=clearance,
                     turn_radius=turn, skeleton_alt=skel, ceiling=float(ceiling),
                     ground_start=hs, ground_goal=hg, ridge=ridge, lowest_connecting=c_lo,

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import re
 import json
 import math
 import os
@@ -45,7 +46,12 @@ HERE = Path(__file__).resolve().parent
 
 
 def spec_sha256(p: Path) -> str:
-    return hashlib.sha256(p.read_bytes()).hexdigest()[:16]
+    """A hash of what the baseline reads from the spec: every line but comments and the
+    direction point (OMPL has no initial heading), so choosing another take-off heading
+    does not make a 10 s solve stale."""
+    keep = [line for line in p.read_text().splitlines()
+            if not re.match(r"\s*(#|direction\s*=)", line)]
+    return hashlib.sha256("\n".join(keep).encode()).hexdigest()[:16]
 
 
 def dem_name_of(spec_path: Path, spec: dict) -> str:

@@ -140,7 +140,9 @@ def main() -> None:
                     out = tmp / f"{variant}-{seed}"
                     out.mkdir(exist_ok=True)
                     rc, wall, so, se = timed([str(args.bin), "plan", str(path), "--seed",
-                                              str(seed), "--out-dir", str(out)])
+                                              str(seed), "--out-dir", str(out),
+                                              # The plan, not the pictures (docs/render.md).
+                                              "--no-pictures"])
                     run = dict(spec=spec_path.name, dem=dem, kind=spec_kind(spec_path),
                                variant=variant, seed=seed, rc=rc, wall_s=round(wall, 3))
                     if rc == 0:
@@ -153,8 +155,10 @@ def main() -> None:
                                 fixed_wing=spec.get("vehicle", "fixed-wing") == "fixed-wing",
                                 start_z=o.get("start_z_m", float("nan")))
                             run["check"] = chk
+                            climb = chk.get("climbout_min_agl_m")
                             run["passes"] = (chk["margin_m"] is not None
                                              and chk["margin_m"] >= -TOLERANCE_M
+                                             and (climb is None or climb >= -TOLERANCE_M)
                                              and chk["over_ceiling_m"] <= TOLERANCE_M)
                         except Exception as e:  # noqa: BLE001 - a broken file is a finding
                             run["check_error"] = str(e)

@@ -56,6 +56,39 @@ def test_fillet_short_legs_shrink_the_radius() -> None:
     assert abs(seg.sum() - (50 + math.pi / 2 * 50 + 50)) < 0.05, seg.sum()
 
 
+def test_helix_half_a_turn() -> None:
+    # A counter-clockwise circle of 100 m about the origin, entered from (100, -500) flying
+    # north: the entry tangent point is (100, 0). Climbing half a turn (pi * 100 m of arc at
+    # 12 degrees) brings it to z_top at (-100, 0), heading south, which already points at
+    # the next waypoint (-100, -500): the exit is there, after exactly half a turn.
+    climb = math.tan(math.radians(12.0))
+    z_top = math.pi * 100.0 * climb
+    samples, exit_pt = check.helix(np.array([100.0, -500.0]), np.array([0.0, 0.0]), 100.0, 1.0,
+                                   0.0, z_top, np.array([-100.0, -500.0]), 12.0, 2.0)
+    assert np.allclose(exit_pt, [-100.0, 0.0], atol=1e-6)
+    leg = samples[samples[:, 1] < -1e-9]
+    assert np.allclose(leg[:, 0], 100.0) and np.allclose(leg[:, 2], 0.0)  # straight, level
+    arc = samples[np.hypot(samples[:, 0], samples[:, 1]) > 99.999]
+    arc = arc[arc[:, 1] >= -1e-9]
+    assert np.allclose(np.hypot(arc[:, 0], arc[:, 1]), 100.0)
+    assert arc[:, 1].max() > 99.9  # it went round through (0, 100), the left side
+    assert abs(samples[-1, 2] - z_top) < 1e-9 and samples[:, 2].max() <= z_top + 1e-9
+    # Halfway round (at the top of the circle) it has climbed a quarter turn's worth.
+    top = arc[np.argmax(arc[:, 1])]
+    assert abs(top[2] - z_top / 2) < 0.05 * z_top
+    # Clockwise, the same points touch the circle on their other tangents: entry at
+    # atan2(-500, 100) - acos(100 / |P|) = -157.38 degrees, exit (towards (-100, -500))
+    # at atan2(-500, -100) + acos(100 / |W|) = -22.62 degrees, 225 degrees round.
+    cw, exit_cw = check.helix(np.array([100.0, -500.0]), np.array([0.0, 0.0]), 100.0, -1.0,
+                              0.0, 0.0, np.array([-100.0, -500.0]), 12.0, 2.0)
+    a_in, a_out = math.radians(-157.38), math.radians(-22.62)
+    assert np.allclose(exit_cw, [100 * math.cos(a_out), 100 * math.sin(a_out)], atol=0.01)
+    on = cw[np.isclose(np.hypot(cw[:, 0], cw[:, 1]), 100.0)]
+    assert np.allclose(on[0, :2], [100 * math.cos(a_in), 100 * math.sin(a_in)], atol=0.01)
+    swept = np.sum(np.hypot(np.diff(on[:, 0]), np.diff(on[:, 1])))
+    assert abs(swept - math.radians(225.24) * 100) < 0.5
+
+
 def test_native_bilinear_and_voids() -> None:
     with tempfile.TemporaryDirectory() as t:
         tif = synthetic_dem(Path(t), [[0, 10, 20], [30, 40, 50], [60, 70, -9999]])
