@@ -15,8 +15,8 @@ fn dem(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("dem").join(name)
 }
 
-/// A mission crossing real relief on one DEM (chosen by looking at the DEM; the lead
-/// ships the same ones as missions/*.toml).
+/// A mission crossing real relief on one DEM: the points and limits of the shipped
+/// missions/*.toml (the fixed wings' direction points are their take-off headings).
 struct Mission {
     dem: &'static str,
     start: &'static str,
@@ -32,7 +32,8 @@ const RAINIER: Mission = Mission {
     // Carbon River valley (742 m) round Mt Rainier's west side to the Cowlitz side (1217 m).
     dem: "mt_rainier_srtm3_epsg4326.tif",
     start: "46.99,-121.92",
-    direction: "46.98,-121.90",
+    // Down the Carbon River valley, the shipped spec's take-off heading.
+    direction: "47.000,-121.935",
     goal: "46.62,-121.58",
     // 2400 m: at 2200 m every route crosses one of the small SRTM voids west of the
     // volcano, which count as obstacles.
@@ -47,7 +48,7 @@ const OTHERS: [Mission; 4] = [
         // Sun Koshi lowlands (1138 m) north-east across the Mahabharat hills (2070 m).
         dem: "mt_everest_srtm3_voids_epsg4326.tif",
         start: "27.2185,86.1038",
-        direction: "27.23,86.12",
+        direction: "27.210,86.092",
         goal: "27.5313,86.6877",
         skeleton_alt_m: 3200.0,
         clearance_m: 150.0,
@@ -69,8 +70,8 @@ const OTHERS: [Mission; 4] = [
         // Exploradores valley (616 m) north-west across the ridges (southern hemisphere,
         // negative latitude and longitude).
         dem: "exploradores_aster30m_utm18s.tif",
-        start: "-46.6318,-73.1669",
-        direction: "-46.628,-73.170",
+        start: "-46.6351,-73.1633",
+        direction: "-46.6349,-73.1503",
         goal: "-46.4984,-73.3119",
         skeleton_alt_m: 2000.0,
         clearance_m: 100.0,
