@@ -9,7 +9,9 @@ use mavplan::mission::mission_check::check_mission;
 use mavplan::mission::{
     Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd, mav_type,
 };
-use mavplan::pipeline::{MissionRequest, Terrain, check_limits, mission_from_curve};
+use mavplan::pipeline::{
+    MissionRequest, Terrain, check_limits, mission_from_curve, takeoff_advice, takeoff_headings,
+};
 use mavplan::terrain::{ElevationGrid, LocalFrame};
 
 const X0: f64 = 590_000.0;
@@ -278,4 +280,69 @@ fn a_return_home_blocked_above_the_ceiling_flies_the_route_back_first() {
         "{:?}",
         checked.check.notes
     );
+}
+
+/// A 500 m plain with a 1200 m wall across it whose first cell centre is 180 m north of
+/// the start (the last plain cell centre 150 m): bilinear, the ground passes the 60 m
+/// a take-off climbs to about 152.6 m north of the start (150 + 30 * 60 / 700).
+fn wall_terrain() -> (Terrain, [f64; 2]) {
+    let n = 200;
+    let mut h = vec![500f32; n * n];
+    // The start is the centre of cell (150, 100); rows count down from Y0.
+    let start = [X0 + 100.5 * CELL, Y0 - 150.5 * CELL];
+    for r in 0..n {
+        let y = Y0 - (r as f64 + 0.5) * CELL;
+        if y >= start[1] + 180.0 - 1e-6 {
+            for c in 0..n {
+                h[r * n + c] = 1200.0;
+            }
+        }
+    }
+    let grid = ElevationGrid::new(X0, Y0, CELL, n, n, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    (Terrain::from_parts(grid, frame), start)
+}
+
+#[test]
+fn a_take_off_heading_into_a_wall_gets_the_headings_that_clear() {
+    // By hand: NAV_TAKEOFF runs 60 / tan 12° = 282 m. On heading θ (from grid north)
+    // the corridor's northern edge, 30 m to the side, meets the face (y ≈ 152.6 m) at
+    // d = (152.6 - 30 |sin θ|) / cos θ: 297 m at θ = 65° (clear), 253 m at 60° (into
+    // the wall). Southward the plain runs on for kilometres.
+    let (t, s) = wall_terrain();
+    let mut r = MissionRequest::new(
+        at(&t, s[0], s[1]),
+        at(&t, s[0], s[1] + 500.0), // due north, into the wall
+        at(&t, s[0] - 3000.0, s[1] - 3000.0),
+        150.0,
+        2500.0,
+        VehicleKind::FixedWing,
+    );
+    r.firmware = Firmware::Px4;
+    let hs = takeoff_headings(&t, &r).unwrap();
+    let clear: Vec<i64> = hs.iter().map(|h| h.bearing_deg.round() as i64).collect();
+    for b in (65..=295).step_by(5) {
+        assert!(clear.contains(&b), "{b}° should clear: {clear:?}");
+    }
+    for b in (0..=60).step_by(5).chain((300..=355).step_by(5)) {
+        assert!(!clear.contains(&b), "{b}° runs into the wall: {clear:?}");
+    }
+    // Nearest to the heading asked (north) first; its direction point is on it.
+    let first = hs[0];
+    assert!(
+        [65, 295].contains(&(first.bearing_deg.round() as i64)),
+        "{first:?}"
+    );
+    let (x, y) = t.frame.to_local(first.direction).unwrap();
+    let bearing = (x - s[0]).atan2(y - s[1]).to_degrees().rem_euclid(360.0);
+    assert!((bearing - first.bearing_deg).abs() < 0.01, "{bearing}");
+    // The operator is told; a heading that clears gets no advice.
+    let advice = takeoff_advice(&t, &r).unwrap().expect("advice");
+    assert!(advice.contains("headings 65°–295°"), "{advice}");
+    r.direction = at(&t, s[0], s[1] - 500.0);
+    assert_eq!(takeoff_advice(&t, &r).unwrap(), None);
+    // A multirotor climbs vertically: no heading to advise.
+    r.direction = at(&t, s[0], s[1] + 500.0);
+    r.aircraft = Aircraft::defaults(VehicleKind::Multirotor);
+    assert_eq!(takeoff_advice(&t, &r).unwrap(), None);
 }

@@ -525,3 +525,54 @@ fn tujunga_lands_and_returns_as_a_fixed_wing() {
     let p = fixed_wing(&TUJUNGA, &["--frame", "relative", "--end", "rtl"]);
     assert!(p.stdout.contains("RTL_ALTITUDE (ArduPlane"), "{}", p.stdout);
 }
+
+/// The Rainier start with the heading up the valley toward the volcano (126°, the
+/// shipped spec's old one): the ground rises far faster than a 12° climb, so `plan`
+/// refuses it, says which headings clear, and the direction point it names plans.
+#[test]
+fn a_take_off_up_the_slope_is_refused_with_headings_that_clear_and_the_one_named_plans() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |direction: &str| {
+        Command::new(env!("CARGO_BIN_EXE_mavplan"))
+            .arg("plan")
+            .arg(root().join("missions/rainier.toml"))
+            .args(["--direction", direction, "--no-pictures", "--out-dir"])
+            .arg(dir.path())
+            .output()
+            .unwrap()
+    };
+    let up = run("46.98,-121.90");
+    assert_eq!(up.status.code(), Some(4));
+    let err = String::from_utf8_lossy(&up.stderr);
+    // Independently of the planner: 300 m up that heading the DEM stands higher than
+    // the take-off climbs in 300 m (300 tan 12° = 64 m above the start's ground).
+    let dem = Dem::open(&root().join("dem").join(RAINIER.dem)).unwrap();
+    let start = Wgs84::new(46.99, -121.92).unwrap();
+    let home = dem.sample(start).unwrap().unwrap();
+    let (lat0, lon0) = (46.99f64, -121.92f64);
+    let (de, dn) = (
+        126f64.to_radians().sin() * 300.0,
+        126f64.to_radians().cos() * 300.0,
+    );
+    let ahead = Wgs84::new(
+        lat0 + dn / 111_132.0,
+        lon0 + de / (111_320.0 * lat0.to_radians().cos()),
+    )
+    .unwrap();
+    assert!(dem.sample(ahead).unwrap().unwrap() > home + 64.0, "{err}");
+    let hint = err
+        .lines()
+        .find(|l| l.starts_with("hint: the take-off clears the ground from the start on headings"))
+        .unwrap_or_else(|| panic!("no heading hint in: {err}"));
+    let named = hint
+        .split("direction = \"")
+        .nth(1)
+        .and_then(|s| s.split('"').next())
+        .unwrap_or_else(|| panic!("no direction point in: {hint}"));
+    let ok = run(named);
+    assert!(
+        ok.status.success(),
+        "{named}: {}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+}

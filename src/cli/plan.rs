@@ -13,7 +13,8 @@ use super::spec::{PlanOptions, job};
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::mission::Firmware;
 use crate::pipeline::{
-    MissionError, MissionRequest, PlannedMission, Terrain, plan_mission, write_mission_files,
+    MissionError, MissionRequest, PlannedMission, Terrain, plan_mission, takeoff_advice,
+    write_mission_files,
 };
 use crate::render::{Scene, write_pictures};
 
@@ -72,6 +73,10 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         Err(MissionError::Unsafe(p)) if a.force => *p,
         Err(MissionError::Unsafe(p)) => {
             super::check::print_report(name, &p.check)?;
+            // A take-off heading into a slope is the operator's to change: say which do not.
+            if let Ok(Some(advice)) = takeoff_advice(&terrain, &job.request) {
+                errln!("hint: {advice}");
+            }
             return Err(Failure::msg(
                 Exit::NoSafePlan,
                 format!(

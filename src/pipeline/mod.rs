@@ -14,11 +14,13 @@
 mod climbout;
 mod files;
 mod request;
+mod takeoff;
 
 use std::time::Instant;
 
 pub use files::{MissionFiles, WriteError, write_mission_files};
 pub use request::{MissionRequest, PlannerSettings, RequestError};
+pub use takeoff::{TakeoffHeading, takeoff_advice, takeoff_headings};
 
 use crate::coords::Wgs84;
 use crate::formats;

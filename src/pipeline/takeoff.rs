@@ -1,0 +1,218 @@
+//! Which take-off headings a fixed wing could launch on from the start: what the
+//! operator is told when the heading they gave runs the take-off into the ground.
+//!
+//! The rule is the check's own for a climb-out (`mission::check::GroundPhases`): on the
+//! launch site (within a DEM cell or the lateral margin of the start) the climb only
+//! has to be above the ground under it; beyond it, above the highest ground across the
+//! lateral margin. The climb is the NAV_TAKEOFF's, straight ahead at the aircraft's
+//! climb limit to `takeoff_agl`.
+
+use crate::coords::Wgs84;
+use crate::terrain::Ground;
+
+use super::{MissionError, MissionRequest, Terrain};
+
+/// Headings are tried this far apart.
+const STEP_DEG: f64 = 5.0;
+/// How far a climb at the limit is followed to rank the headings (the climb-out may
+/// go on straight after the take-off before it turns).
+const HORIZON_M: f64 = 3000.0;
+
+/// One heading the take-off clears.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TakeoffHeading {
+    /// Degrees clockwise from north.
+    pub bearing_deg: f64,
+    /// How far a straight climb at the aircraft's limit stays above the ground
+    /// (at least the take-off's own run, at most 3 km).
+    pub clear_run_m: f64,
+    /// A direction point on the heading, as far out as the request's one (but no
+    /// further than the clear run).
+    pub direction: Wgs84,
+}
+
+/// The headings, 5 degrees apart, on which the take-off climb clears the ground,
+/// nearest the request's own heading first. Empty when none does (the start itself is
+/// in a hollow too steep to climb out of at this aircraft's limit).
+pub fn takeoff_headings(
+    t: &Terrain,
+    r: &MissionRequest,
+) -> Result<Vec<TakeoffHeading>, MissionError> {
+    let g = t.ground();
+    let a = &r.aircraft;
+    let (sx, sy) = t.frame.to_local(r.start)?;
+    let (dx, dy) = t.frame.to_local(r.direction)?;
+    let Ok(home_m) = g.elevation_m(sx, sy) else {
+        return Ok(Vec::new());
+    };
+    let climb = a.max_climb_deg.to_radians().tan();
+    let run_m = a.takeoff_agl_m / climb;
+    let step_m = (0.5 * g.cell_m()).clamp(1.0, 10.0);
+    let site_m = g.cell_m().max(r.lateral_margin_m);
+    let asked_deg = (dx - sx).atan2(dy - sy).to_degrees().rem_euclid(360.0);
+    let dist_m = (dx - sx).hypot(dy - sy);
+    let mut out = Vec::new();
+    for k in 0..(360.0 / STEP_DEG) as usize {
+        let bearing_deg = k as f64 * STEP_DEG;
+        let (e, n) = (
+            bearing_deg.to_radians().sin(),
+            bearing_deg.to_radians().cos(),
+        );
+        let clear_m = clear_run_m(g, [sx, sy], [e, n], home_m, climb, step_m, site_m, r);
+        if clear_m < run_m {
+            continue;
+        }
+        // As far out as the one asked, but not past the clear run: the ground is known
+        // (and the point valid) all the way there.
+        let d = dist_m.min(clear_m);
+        let direction = t.frame.to_wgs84(sx + e * d, sy + n * d)?;
+        out.push(TakeoffHeading {
+            bearing_deg,
+            clear_run_m: clear_m,
+            direction,
+        });
+    }
+    let off = |h: &TakeoffHeading| {
+        let d = (h.bearing_deg - asked_deg).rem_euclid(360.0);
+        d.min(360.0 - d)
+    };
+    out.sort_by(|p, q| off(p).total_cmp(&off(q)));
+    Ok(out)
+}
+
+/// How far along `dir` a climb from the start at `climb` (rise over run) stays above
+/// the ground, probed `step_m` apart, up to [`HORIZON_M`].
+#[allow(clippy::too_many_arguments)]
+fn clear_run_m(
+    g: &dyn Ground,
+    start: [f64; 2],
+    dir: [f64; 2],
+    home_m: f64,
+    climb: f64,
+    step_m: f64,
+    site_m: f64,
+    r: &MissionRequest,
+) -> f64 {
+    let mut d = step_m;
+    while d <= HORIZON_M {
+        let (x, y) = (start[0] + dir[0] * d, start[1] + dir[1] * d);
+        let ground = if d <= site_m {
+            g.elevation_m(x, y)
+        } else {
+            g.highest_beside_m(x, y, dir, (step_m, 0.0), r.lateral_margin_m)
+        };
+        match ground {
+            Ok(h) if h <= home_m + d * climb => d += step_m,
+            _ => return d - step_m,
+        }
+    }
+    HORIZON_M
+}
+
+/// What to tell an operator whose fixed-wing take-off heading runs into the ground:
+/// None when the aircraft takes off vertically or the heading asked clears (the
+/// trouble is then elsewhere, and the check says where).
+pub fn takeoff_advice(t: &Terrain, r: &MissionRequest) -> Result<Option<String>, MissionError> {
+    if r.aircraft.kind != crate::mission::VehicleKind::FixedWing {
+        return Ok(None);
+    }
+    let g = t.ground();
+    let (sx, sy) = t.frame.to_local(r.start)?;
+    let (dx, dy) = t.frame.to_local(r.direction)?;
+    let Ok(home_m) = g.elevation_m(sx, sy) else {
+        return Ok(None);
+    };
+    let a = &r.aircraft;
+    let climb = a.max_climb_deg.to_radians().tan();
+    let len = (dx - sx).hypot(dy - sy);
+    if len <= 0.0 {
+        return Ok(None);
+    }
+    let step_m = (0.5 * g.cell_m()).clamp(1.0, 10.0);
+    let site_m = g.cell_m().max(r.lateral_margin_m);
+    let dir = [(dx - sx) / len, (dy - sy) / len];
+    if clear_run_m(g, [sx, sy], dir, home_m, climb, step_m, site_m, r) >= a.takeoff_agl_m / climb {
+        return Ok(None);
+    }
+    let hs = takeoff_headings(t, r)?;
+    Ok(Some(describe_headings(&hs).unwrap_or_else(|| {
+        format!(
+            "no take-off heading clears the ground from the start at a {:.0}° climb: move              the start to open, level ground",
+            a.max_climb_deg
+        )
+    })))
+}
+
+/// The headings as an operator reads them: contiguous runs of headings as ranges,
+/// nearest the asked heading first, with the best direction point to write.
+pub fn describe_headings(hs: &[TakeoffHeading]) -> Option<String> {
+    let first = hs.first()?;
+    let mut bearings: Vec<i64> = hs.iter().map(|h| h.bearing_deg.round() as i64).collect();
+    bearings.sort_unstable();
+    let step = STEP_DEG as i64;
+    let mut ranges: Vec<(i64, i64)> = Vec::new();
+    for b in bearings {
+        match ranges.last_mut() {
+            Some((_, hi)) if b - *hi == step => *hi = b,
+            _ => ranges.push((b, b)),
+        }
+    }
+    // A range through north wraps: 350..355 and 0..10 are one range.
+    if ranges.len() > 1 && ranges[0].0 == 0 && ranges.last().is_some_and(|r| r.1 == 360 - step) {
+        let (lo, _) = ranges.pop().expect("checked above");
+        ranges[0].0 = lo - 360;
+    }
+    let text: Vec<String> = ranges
+        .iter()
+        .map(|&(lo, hi)| {
+            if lo == hi {
+                format!("{}°", lo.rem_euclid(360))
+            } else {
+                format!("{}°–{}°", lo.rem_euclid(360), hi.rem_euclid(360))
+            }
+        })
+        .collect();
+    Some(format!(
+        "the take-off clears the ground from the start on headings {}; the nearest to the \
+         one asked is {:.0}° (direction = \"{:.5},{:.5}\", a climb at the limit stays clear \
+         for {:.1} km that way)",
+        text.join(", "),
+        first.bearing_deg,
+        first.direction.lat_deg,
+        first.direction.lon_deg,
+        first.clear_run_m / 1000.0
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn h(bearing_deg: f64) -> TakeoffHeading {
+        TakeoffHeading {
+            bearing_deg,
+            clear_run_m: 1500.0,
+            direction: Wgs84 {
+                lat_deg: 1.0,
+                lon_deg: 2.0,
+            },
+        }
+    }
+
+    #[test]
+    fn headings_are_told_as_ranges_and_a_range_through_north_is_one() {
+        let hs = [
+            h(10.0),
+            h(355.0),
+            h(0.0),
+            h(5.0),
+            h(90.0),
+            h(95.0),
+            h(200.0),
+        ];
+        let s = describe_headings(&hs).unwrap();
+        assert!(s.contains("headings 355°–10°, 90°–95°, 200°;"), "{s}");
+        assert!(s.contains("nearest to the one asked is 10°"), "{s}");
+        assert!(describe_headings(&[]).is_none());
+    }
+}
