@@ -346,3 +346,62 @@ fn a_take_off_heading_into_a_wall_gets_the_headings_that_clear() {
     r.aircraft = Aircraft::defaults(VehicleKind::Multirotor);
     assert_eq!(takeoff_advice(&t, &r).unwrap(), None);
 }
+
+/// A multirotor climbing vertically beside a bank: the plain at 500 m, and from 21 m
+/// north of the start (a cell boundary on this 6 m grid) a bank at 511 m. With the 30 m
+/// lateral margin all round, by hand: at a height z above the start the clearance over
+/// the margin is z - 11 (the bank is inside it to the north, the plain is 0 to the
+/// east); the clearance of 15 m is reached at z = 26 m and held to the 60 m top. The
+/// climb passes. Probing the margin as two crossings (east-west first, then north-south)
+/// saw 15 m on the first crossing at z = 15 and 4 m on the second at the same height,
+/// and failed the take-off for losing a clearance it never had.
+#[test]
+fn a_vertical_take_off_beside_a_bank_has_the_clearance_once_it_is_above_it_all_round() {
+    let (x0, y0, cell, n) = (X0, Y0, 6.0, 400);
+    let start = [x0 + 200.5 * cell, y0 - 200.5 * cell];
+    let mut h = vec![500f32; n * n];
+    for r in 0..n {
+        let y = y0 - (r as f64 + 0.5) * cell;
+        if y > start[1] + 21.0 {
+            for c in 0..n {
+                h[r * n + c] = 511.0;
+            }
+        }
+    }
+    let grid = ElevationGrid::new(x0, y0, cell, n, n, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    let t = Terrain::from_parts(grid, frame);
+    let s = at(&t, start[0], start[1]);
+    let east = at(&t, start[0] + 1000.0, start[1] - 200.0);
+    let mut m = Mission::new(Firmware::ArduPilot, mav_type::QUADROTOR);
+    m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_TAKEOFF,
+        s.lat_deg,
+        s.lon_deg,
+        60.0,
+        AltFrame::Relative,
+        [0.0; 4],
+    ));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_LOITER_UNLIM,
+        east.lat_deg,
+        east.lon_deg,
+        60.0,
+        AltFrame::Relative,
+        [0.0, 0.0, 50.0, f32::NAN],
+    ));
+    let mut r = MissionRequest::new(s, east, east, 15.0, 2500.0, VehicleKind::Multirotor);
+    r.lateral_margin_m = 30.0;
+    let a = Aircraft::defaults(VehicleKind::Multirotor);
+    let limits = check_limits(&t, &r);
+    let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+    assert!(c.ok(), "{:?}", c.problems);
+    // The bank is inside the margin: the take-off's probes see it. At the top the
+    // clearance over the margin is 60 - 11 = 49 m, not the 60 m over the start alone.
+    let takeoff = &c.parts[0];
+    assert!(takeoff.min_clearance_m.unwrap() < 0.0); // on the ground beside the bank
+    let leg = &c.parts[1];
+    let cl = leg.min_clearance_m.unwrap();
+    assert!((cl - 49.0).abs() < 0.5, "{cl}");
+}

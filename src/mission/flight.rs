@@ -805,7 +805,26 @@ impl Flight {
                     let k = ((alt1_m - alt0_m).abs() / step_m).ceil().max(1.0) as usize;
                     for j in 0..=k {
                         let alt = alt0_m + (alt1_m - alt0_m) * j as f64 / k as f64;
-                        // Over one position the margin counts all round: two crossings.
+                        // Over one position the margin counts all round: one probe over
+                        // the square of the margin either way (it holds the disc). Two
+                        // crossings would also miss the diagonals, and at one height
+                        // the first could have the clearance and the second not: the
+                        // climb would then seem to lose a clearance it never had.
+                        if !*agl {
+                            out.push(Probe {
+                                x_m: at[0],
+                                y_m: at[1],
+                                alt_m: alt,
+                                agl: false,
+                                dir: [1.0, 0.0],
+                                follows_terrain: false,
+                                reach_m: (margin_m, margin_m),
+                                part: *part,
+                            });
+                            continue;
+                        }
+                        // In the terrain frame the height is over the ground at the
+                        // point itself; the margin's crossings are probed as legs are.
                         for dir in [[1.0, 0.0], [0.0, 1.0]] {
                             out.push(Probe {
                                 x_m: at[0],
