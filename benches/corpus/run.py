@@ -100,7 +100,14 @@ def main() -> None:
     ap.add_argument("--skeleton-frac", type=float, default=0.0,
                     help="raise skeleton_alt this share of the way to the ceiling (diagnostic)")
     ap.add_argument("--ompl", type=Path, default=HERE / "ompl_results.json")
+    ap.add_argument("--merge", nargs="+", type=Path, metavar="RUNS_JSON",
+                    help="plan nothing: summarize these runs files under --label, a later "
+                         "file's run replacing an earlier one of the same spec, variant, "
+                         "seed and method (a rerun of some missions with a fixed binary)")
     args = ap.parse_args()
+    if args.merge:
+        merge(args)
+        return
     if args.build or not args.bin.exists():
         subprocess.run(["cargo", "build", "--release"], cwd=REPO, check=True)
     specs = args.specs or sorted((HERE / "missions").glob("*.toml"))
@@ -221,6 +228,28 @@ def spec_kind(p: Path) -> str:
     return m.group(1) if m else "?"
 
 
+def merge(args) -> None:
+    ompl = {r["spec"]: r for r in json.loads(args.ompl.read_text())["results"]}
+    by_key: dict = {}
+    sources = []
+    for f in args.merge:
+        doc = json.loads(f.read_text())
+        sources.append(dict(file=f.name, commit=doc.get("commit"), bin=doc.get("bin"),
+                            command=doc.get("command")))
+        for r in doc["runs"]:
+            by_key[(r["spec"], r["variant"], r["seed"], r.get("init"))] = r
+    runs = list(by_key.values())
+    specs = sorted({r["spec"] for r in runs})
+    command = "python3 benches/corpus/run.py " + " ".join(sys.argv[1:])
+    summary = summarize(runs, ompl, specs)
+    summary.update(label=args.label, commit=", ".join(str(s["commit"]) for s in sources),
+                   command=command, merged_from=sources)
+    results_dir = HERE / "results"
+    (results_dir / f"{args.label}-summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (results_dir / f"{args.label}-summary.md").write_text(markdown(summary))
+    print(markdown(summary))
+
+
 def summarize(runs: list[dict], ompl: dict, spec_names: list[str]) -> dict:
     plan_runs = [r for r in runs if r["variant"] in ("skeleton_alt", "auto")]
     solved = {s for s in spec_names if ompl.get(s, {}).get("solved")}
@@ -238,6 +267,12 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str]) -> dict:
         on_solved = [r for r in rs if r["spec"] in solved]
         ok_on_solved = [r for r in on_solved if r["rc"] == 0 and r.get("passes")]
         ratios = [r["length_ratio"] for r in passing if "length_ratio" in r]
+        # OMPL knows no climb limit: a fixed wing's climb-out at 12 degrees (a helix
+        # when the route is high above the start) is length it cannot have.
+        fixed = {"rainier", "everest", "exploradores"}
+        ratios_fw = [r["length_ratio"] for r in passing if "length_ratio" in r and r["dem"] in fixed]
+        ratios_mr = [r["length_ratio"] for r in passing
+                     if "length_ratio" in r and r["dem"] not in fixed]
         margins = [r["check"]["margin_m"] for r in planned if r.get("check", {}).get("margin_m") is not None]
         errors: dict[str, int] = {}
         for r in rs:
@@ -266,6 +301,10 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str]) -> dict:
             specs_planned_all_seeds=sum(all_seeds.values()),
             length_ratio_median=pct(ratios, 50), length_ratio_p95=pct(ratios, 95),
             length_ratio_n=len(ratios),
+            length_ratio_median_multirotor=pct(ratios_mr, 50),
+            length_ratio_p95_multirotor=pct(ratios_mr, 95),
+            length_ratio_median_fixed_wing=pct(ratios_fw, 50),
+            length_ratio_p95_fixed_wing=pct(ratios_fw, 95),
             min_margin_m=min(margins) if margins else None,
             margin_median_m=pct(margins, 50),
             failing_check=[dict(spec=r["spec"], seed=r["seed"],
@@ -327,6 +366,11 @@ def markdown(s: dict) -> str:
     row("specs planned and passing with all seeds", "specs_planned_all_seeds", "{}")
     row("length / OMPL, median", "length_ratio_median")
     row("length / OMPL, 95th percentile", "length_ratio_p95")
+    row("length / OMPL, median, multirotor (Tujunga, Christmas)", "length_ratio_median_multirotor")
+    row("length / OMPL, 95th percentile, multirotor", "length_ratio_p95_multirotor")
+    row("length / OMPL, median, fixed wing (climb-out at 12°, which OMPL lacks)",
+        "length_ratio_median_fixed_wing")
+    row("length / OMPL, 95th percentile, fixed wing", "length_ratio_p95_fixed_wing")
     row("worst clearance margin (m; < 0 = below the clearance)", "min_margin_m", "{:.1f}")
     row("median clearance margin (m)", "margin_median_m", "{:.1f}")
     row("median wall time, all runs (s)", "wall_median_s", "{:.2f}")
