@@ -204,3 +204,73 @@ fn pymavlink_loads_what_we_write() {
     assert!(big.items.iter().any(|i| i.frame == frame::MISSION));
     check(&big, dir.path(), "random.waypoints");
 }
+
+/// Mission Planner's fence and rally files (QGC WPL 110, home on line 0, then the
+/// MAVLink fence items 5001 with the vertex count in param1, or rally items 5100 at an
+/// altitude above home) load in pymavlink as those items, hand-written here.
+#[test]
+fn pymavlink_loads_the_fence_and_rally_files() {
+    use mavplan::mission::fence::{FencePoint, FencePolygon, Geofence, RallyPoint};
+    let dir = tempfile::tempdir().unwrap();
+    let mut m = Mission::new(Firmware::ArduPilot, mav_type::FIXED_WING);
+    m.home = Some(Home::new(46.8, -121.7, 1500.25));
+    let square = [
+        (46.80, -121.72),
+        (46.80, -121.68),
+        (46.83, -121.68),
+        (46.83, -121.72),
+    ];
+    m.fence = Geofence {
+        polygons: vec![FencePolygon {
+            inclusion: true,
+            vertices: square.iter().map(|&(a, b)| FencePoint::new(a, b)).collect(),
+        }],
+        ..Geofence::default()
+    };
+    m.rally = vec![
+        RallyPoint::new(46.81, -121.70, 350.5, AltFrame::Relative),
+        RallyPoint::new(46.82, -121.69, 420.0, AltFrame::Relative),
+    ];
+    let fence_path = dir.path().join("m.fence.waypoints");
+    std::fs::write(
+        &fence_path,
+        formats::waypoints::write_fence_waypoints(&m).unwrap(),
+    )
+    .unwrap();
+    let got = peer_load(&fence_path);
+    assert_eq!(got.len(), 1 + 4, "home + 4 vertices");
+    assert_eq!(
+        (got[0]["command"].clone(), num(&got[0]["z"])),
+        (Value::from(16), 1500.25)
+    );
+    for (k, &(lat, lon)) in square.iter().enumerate() {
+        let g = &got[k + 1];
+        assert_eq!(g["command"], 5001, "{g}");
+        assert_eq!(num(&g["params"][0]), 4.0, "{g}: the polygon's vertex count");
+        assert_eq!(g["frame"], 0, "{g}: MAV_FRAME_GLOBAL");
+        assert!(
+            (num(&g["x"]) - lat).abs() < 1e-9 && (num(&g["y"]) - lon).abs() < 1e-9,
+            "{g}"
+        );
+    }
+    let rally_path = dir.path().join("m.rally.waypoints");
+    std::fs::write(
+        &rally_path,
+        formats::waypoints::write_rally_waypoints(&m).unwrap(),
+    )
+    .unwrap();
+    let got = peer_load(&rally_path);
+    assert_eq!(got.len(), 1 + 2);
+    for (g, (lat, lon, alt)) in got[1..]
+        .iter()
+        .zip([(46.81, -121.70, 350.5), (46.82, -121.69, 420.0)])
+    {
+        assert_eq!(g["command"], 5100, "{g}");
+        assert_eq!(g["frame"], 3, "{g}: MAV_FRAME_GLOBAL_RELATIVE_ALT");
+        assert!(
+            (num(&g["x"]) - lat).abs() < 1e-9 && (num(&g["y"]) - lon).abs() < 1e-9,
+            "{g}"
+        );
+        assert_eq!(num(&g["z"]), alt, "{g}");
+    }
+}

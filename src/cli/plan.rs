@@ -107,6 +107,44 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
     Ok(())
 }
 
+/// The fence and rally points, and the parameters the fence's altitude limit needs:
+/// neither firmware takes it as a fence item.
+fn fence_summary(m: &crate::mission::Mission, req: &MissionRequest) -> CliResult {
+    let f = &m.fence;
+    let incl = f
+        .polygons
+        .iter()
+        .filter(|p| p.inclusion)
+        .map(|p| p.vertices.len());
+    let excl = f.polygons.iter().filter(|p| !p.inclusion).count();
+    outln!(
+        "  fence            inclusion polygon of {} vertices, {:.0} m outside the {:.0} m \
+         corridor; {excl} no-fly polygon(s); {} fence items (both autopilots store {})",
+        incl.max().unwrap_or(0),
+        req.fence_margin_m,
+        req.lateral_margin_m,
+        f.to_items().len(),
+        crate::mission::fence_plan::MAX_FENCE_ITEMS
+    )?;
+    if let (Some(ceiling), Some(h)) = (f.max_alt_amsl_m, m.home) {
+        let above = ceiling - h.alt_amsl_m;
+        outln!(
+            "  fence altitude   the ceiling, {ceiling:.0} m AMSL = {above:.0} m above home: set \
+             {} {above:.0}",
+            match m.firmware {
+                Firmware::Px4 => "GF_MAX_VER_DIST",
+                Firmware::ArduPilot => "FENCE_ALT_MAX (and FENCE_TYPE to include altitude)",
+            }
+        )?;
+    }
+    outln!(
+        "  rally points     {} ({:.1} km apart and at the goal, altitudes above home)",
+        m.rally.len(),
+        req.rally_spacing_m / 1000.0
+    )?;
+    Ok(())
+}
+
 fn summary(name: &str, out_dir: &Path, p: &PlannedMission, req: &MissionRequest) -> CliResult {
     let (m, r, a, cost) = (&p.mission, &p.check, &req.aircraft, &p.route_local.cost);
     let nav = m.items.iter().filter(|i| i.is_positional()).count();
@@ -153,6 +191,7 @@ fn summary(name: &str, out_dir: &Path, p: &PlannedMission, req: &MissionRequest)
         "  skeleton slice   {:.0} m AMSL",
         p.route_local.skeleton_alt_amsl_m
     )?;
+    fence_summary(m, req)?;
     for n in p.route_local.notes.iter().chain(&r.notes) {
         outln!("  note: {n}")?;
     }

@@ -152,6 +152,19 @@ pub struct PlanOptions {
     /// Largest distance of a leg from the planned curve, metres [default: 100].
     #[arg(long, value_name = "M")]
     pub max_deviation: Option<f64>,
+    /// How far the inclusion fence keeps outside the corridor (the lateral margin either
+    /// side of the flight), metres [default: 50].
+    #[arg(long, value_name = "M")]
+    pub fence_margin: Option<f64>,
+    /// A rally point every this many kilometres along the route, and one at the goal
+    /// (at most 8 in all: the spacing widens to fit) [default: 5].
+    #[arg(long, value_name = "KM")]
+    pub rally_spacing: Option<f64>,
+    /// No-fly zones: a GeoJSON file of Polygons / MultiPolygons the route keeps the
+    /// lateral margin clear of, written into the fence as exclusion polygons; in a
+    /// spec, relative to the spec file.
+    #[arg(long, value_name = "FILE")]
+    pub no_fly: Option<PathBuf>,
     /// Output directory [default: out/].
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
@@ -203,6 +216,9 @@ fn merged(flags: PlanOptions, spec: PlanOptions) -> PlanOptions {
         rtl_alt,
         lateral_margin,
         max_deviation,
+        fence_margin,
+        rally_spacing,
+        no_fly,
         out_dir
     )
 }
@@ -240,6 +256,7 @@ pub fn parse_spec(text: &str, path: &Path) -> Result<PlanOptions, Failure> {
     let base = path.parent().unwrap_or(Path::new("."));
     spec.dem = spec.dem.map(|d| base.join(d));
     spec.out_dir = spec.out_dir.map(|d| base.join(d));
+    spec.no_fly = spec.no_fly.map(|d| base.join(d));
     if spec.name.is_none() {
         spec.name = path
             .file_stem()
@@ -322,6 +339,14 @@ pub fn job_from(spec: PlanOptions, flags: PlanOptions) -> Result<Job, Failure> {
     r.rtl_alt_above_home_m = o.rtl_alt;
     r.lateral_margin_m = o.lateral_margin.unwrap_or(r.lateral_margin_m);
     r.max_deviation_m = o.max_deviation.unwrap_or(r.max_deviation_m);
+    r.fence_margin_m = o.fence_margin.unwrap_or(r.fence_margin_m);
+    r.rally_spacing_m = o.rally_spacing.map_or(r.rally_spacing_m, |km| km * 1000.0);
+    if let Some(path) = &o.no_fly {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", path.display())))?;
+        r.no_fly = crate::formats::geojson::read_no_fly(&text)
+            .map_err(|e| Failure::msg(Exit::BadInput, format!("{}: {e}", path.display())))?;
+    }
     r.planner = PlannerSettings {
         cell_m: o.cell,
         order: o.order,

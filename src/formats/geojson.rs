@@ -378,6 +378,124 @@ fn read_item(
     Ok((seq, item))
 }
 
+/// No-fly polygons from a GeoJSON file the operator gives: every Polygon and
+/// MultiPolygon in it (a FeatureCollection, a Feature or a bare geometry), as outer
+/// rings in WGS84 without the closing vertex. Holes are not read: a zone with a hole
+/// is kept out of whole, which is the safe side. Any other geometry is refused by its
+/// path, as are rings of fewer than three distinct vertices and positions off the globe.
+pub fn read_no_fly(text: &str) -> Result<Vec<Vec<crate::coords::Wgs84>>, ContentError> {
+    let v: Value = super::plan::from_json(text)?;
+    let mut out = Vec::new();
+    no_fly_in(&v, "(top level)", &mut out)?;
+    if out.is_empty() {
+        return Err(ContentError::new(
+            "(top level)",
+            "no Polygon or MultiPolygon in the file",
+        ));
+    }
+    Ok(out)
+}
+
+fn no_fly_in(
+    v: &Value,
+    place: &str,
+    out: &mut Vec<Vec<crate::coords::Wgs84>>,
+) -> Result<(), ContentError> {
+    let kind = v.get("type").and_then(Value::as_str).unwrap_or("");
+    match kind {
+        "FeatureCollection" => {
+            let fs = v
+                .get("features")
+                .and_then(Value::as_array)
+                .ok_or_else(|| ContentError::new(place, "a FeatureCollection needs `features`"))?;
+            for (i, f) in fs.iter().enumerate() {
+                no_fly_in(f, &format!("features[{i}]"), out)?;
+            }
+            Ok(())
+        }
+        "Feature" => match v.get("geometry") {
+            Some(g) if !g.is_null() => no_fly_in(g, &format!("{place}.geometry"), out),
+            _ => Ok(()),
+        },
+        "Polygon" => {
+            let rings = v.get("coordinates").and_then(Value::as_array);
+            let outer = rings
+                .and_then(|r| r.first())
+                .ok_or_else(|| ContentError::new(place, "a Polygon needs `coordinates`"))?;
+            out.push(ring(outer, &format!("{place}.coordinates[0]"))?);
+            Ok(())
+        }
+        "MultiPolygon" => {
+            let polys = v
+                .get("coordinates")
+                .and_then(Value::as_array)
+                .ok_or_else(|| ContentError::new(place, "a MultiPolygon needs `coordinates`"))?;
+            for (i, p) in polys.iter().enumerate() {
+                let outer = p.as_array().and_then(|r| r.first()).ok_or_else(|| {
+                    ContentError::new(format!("{place}.coordinates[{i}]"), "not a polygon")
+                })?;
+                out.push(ring(outer, &format!("{place}.coordinates[{i}][0]"))?);
+            }
+            Ok(())
+        }
+        "GeometryCollection" => {
+            let gs = v
+                .get("geometries")
+                .and_then(Value::as_array)
+                .ok_or_else(|| {
+                    ContentError::new(place, "a GeometryCollection needs `geometries`")
+                })?;
+            for (i, g) in gs.iter().enumerate() {
+                no_fly_in(g, &format!("{place}.geometries[{i}]"), out)?;
+            }
+            Ok(())
+        }
+        other => Err(ContentError::new(
+            place,
+            format!("a no-fly zone must be a Polygon or MultiPolygon, not \"{other}\""),
+        )),
+    }
+}
+
+fn ring(v: &Value, place: &str) -> Result<Vec<crate::coords::Wgs84>, ContentError> {
+    let pts = v
+        .as_array()
+        .ok_or_else(|| ContentError::new(place, "a ring is a list of positions"))?;
+    let mut out: Vec<crate::coords::Wgs84> = Vec::with_capacity(pts.len());
+    for (i, p) in pts.iter().enumerate() {
+        let here = format!("{place}[{i}]");
+        let (lon, lat) = match p.as_array().map(|a| a.as_slice()) {
+            Some([lon, lat, ..]) => (lon.as_f64(), lat.as_f64()),
+            _ => (None, None),
+        };
+        let (Some(lon), Some(lat)) = (lon, lat) else {
+            return Err(ContentError::new(
+                here,
+                "a position is [longitude, latitude]",
+            ));
+        };
+        let w = crate::coords::Wgs84::new(lat, lon)
+            .map_err(|e| ContentError::new(&here, e.to_string()))?;
+        if out.last() != Some(&w) {
+            out.push(w);
+        }
+    }
+    // RFC 7946 closes rings: the last position repeats the first.
+    if out.len() > 1 && out.first() == out.last() {
+        out.pop();
+    }
+    if out.len() < 3 {
+        return Err(ContentError::new(
+            place,
+            format!(
+                "{} distinct positions is not a polygon (at least 3)",
+                out.len()
+            ),
+        ));
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,8 +3,9 @@
 //! ([`PlanFile`] and the types it holds).
 //!
 //! Written as QGC writes: keys in sorted order, four-space indent, `fileType` "Plan",
-//! `version` 1, a `mission` of `version` 2 holding only `SimpleItem`s, and always an
-//! empty `geoFence` and `rallyPoints` (MAVSDK's importer refuses a plan without them).
+//! `version` 1, a `mission` of `version` 2 holding only `SimpleItem`s, and always a
+//! `geoFence` and `rallyPoints`, empty when the mission has none (MAVSDK's importer
+//! refuses a plan without them).
 //!
 //! Reading rules:
 //! - Errors name the JSON path of the bad value (`mission.items[3].params[4]: invalid
@@ -23,8 +24,13 @@
 //!   `doJumpId`) are written for QGC's editor but not read.
 //! - A `ComplexItem` (survey, corridor scan, structure scan) is refused by name and
 //!   index: its waypoints exist only once QGC expands it. Any other `type` is refused.
-//! - `geoFence` and `rallyPoints` are checked for shape but not carried into the
-//!   [`Mission`], which has no place for them.
+//! - `geoFence` (version 2: `polygons` of `[lat, lon]` vertices and `circles` of a
+//!   `center` and `radius`, each with `inclusion`) becomes [`Mission::fence`];
+//!   `rallyPoints` (`points` of `[lat, lon, alt]`, the altitude relative to home, as
+//!   QGC writes them) becomes [`Mission::rally`]. A polygon of fewer than three
+//!   vertices, a radius that is not a positive distance or a position off the globe
+//!   is refused by its path. QGC's `breachReturn` is not read. The fence's altitude
+//!   limit is a firmware parameter, not in the file (see [`crate::mission::fence`]).
 
 use serde::{Deserialize, Serialize, Serializer, de::DeserializeOwned};
 
@@ -32,6 +38,7 @@ use super::{
     BadField, ContentError, ItemFields, e7_deg, f32_for_text, file_frame, is_global,
     item_from_fields, item_xy, model_frame,
 };
+use crate::mission::fence::{self, FencePoint, Geofence, RallyPoint};
 use crate::mission::{AltFrame, Firmware, Home, Mission, MissionItem};
 
 /// QGC's `AltitudeMode` enum (QGroundControlQmlGlobal::AltMode).
@@ -440,9 +447,13 @@ impl PlanFile {
             Some(h) => [e7_deg(h.lat_e7), e7_deg(h.lon_e7), h.alt_amsl_m],
             None => [0.0; 3],
         };
+        let rally_points = RallyPoints {
+            points: rally_to_file(mission)?,
+            ..RallyPoints::default()
+        };
         Ok(PlanFile {
             file_type: "Plan".into(),
-            geo_fence: GeoFence::default(),
+            geo_fence: fence_to_file(&mission.fence),
             ground_station: Some("mavplan".into()),
             mission: PlanMission {
                 cruise_speed_m_s: Some(mission.cruise_speed_m_s),
@@ -454,7 +465,7 @@ impl PlanFile {
                 vehicle_type: Some(mission.vehicle_type),
                 version: MISSION_VERSION,
             },
-            rally_points: RallyPoints::default(),
+            rally_points,
             version: PLAN_VERSION,
         })
     }
@@ -502,11 +513,137 @@ impl PlanFile {
             };
             mission.items.push(simple_to_model(item, i)?);
         }
+        mission.fence = fence_from_file(&self.geo_fence)?;
+        mission.rally = rally_from_file(&self.rally_points)?;
         // The file's DO_JUMP targets are doJumpIds; give them the firmware's numbering.
         mission.firmware = Firmware::ArduPilot;
         super::set_firmware(&mut mission, firmware);
         Ok(mission)
     }
+}
+
+/// QGC's version of each fence polygon and circle object.
+const FENCE_SHAPE_VERSION: u32 = 1;
+
+fn fence_to_file(f: &Geofence) -> GeoFence {
+    let ll = |p: &FencePoint| [e7_deg(p.lat_e7), e7_deg(p.lon_e7)];
+    GeoFence {
+        circles: f
+            .circles
+            .iter()
+            .map(|c| FenceCircle {
+                circle: FenceCircleShape {
+                    center: ll(&c.center),
+                    radius: c.radius_m,
+                },
+                inclusion: c.inclusion,
+                version: Some(FENCE_SHAPE_VERSION),
+            })
+            .collect(),
+        polygons: f
+            .polygons
+            .iter()
+            .map(|p| FencePolygon {
+                inclusion: p.inclusion,
+                polygon: p.vertices.iter().map(ll).collect(),
+                version: Some(FENCE_SHAPE_VERSION),
+            })
+            .collect(),
+        version: Some(FENCE_RALLY_VERSION),
+    }
+}
+
+/// QGC's rally altitudes are relative to home: an AMSL rally point is written
+/// relative to the mission's home, and one that needs the terrain cannot be written.
+fn rally_to_file(m: &Mission) -> Result<Vec<[f64; 3]>, ContentError> {
+    m.rally
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let alt = f64::from(r.alt_m);
+            let rel = match (r.frame, m.home) {
+                (AltFrame::Relative, _) => alt,
+                (AltFrame::Amsl, Some(h)) => alt - h.alt_amsl_m,
+                (AltFrame::Amsl, None) | (AltFrame::Terrain, _) => {
+                    return Err(ContentError::new(
+                        format!("rallyPoints.points[{i}]"),
+                        "a .plan holds rally altitudes relative to home; this one is not \
+                         (terrain frame, or AMSL with no home)",
+                    ));
+                }
+            };
+            if !rel.is_finite() {
+                return Err(ContentError::new(
+                    format!("rallyPoints.points[{i}]"),
+                    "altitude is not a number",
+                ));
+            }
+            Ok([e7_deg(r.lat_e7), e7_deg(r.lon_e7), f32_for_text(rel as f32)])
+        })
+        .collect()
+}
+
+fn fence_point(lat: f64, lon: f64, place: String) -> Result<FencePoint, ContentError> {
+    super::check_lat_lon(lat, lon).map_err(|msg| ContentError::new(place, msg))?;
+    Ok(FencePoint::new(lat, lon))
+}
+
+fn fence_from_file(g: &GeoFence) -> Result<Geofence, ContentError> {
+    let mut out = Geofence::default();
+    for (i, p) in g.polygons.iter().enumerate() {
+        let place = format!("geoFence.polygons[{i}].polygon");
+        if p.polygon.len() < 3 {
+            return Err(ContentError::new(
+                place,
+                format!("{} vertices is not a polygon (at least 3)", p.polygon.len()),
+            ));
+        }
+        let vertices = p
+            .polygon
+            .iter()
+            .enumerate()
+            .map(|(k, v)| fence_point(v[0], v[1], format!("{place}[{k}]")))
+            .collect::<Result<_, _>>()?;
+        out.polygons.push(fence::FencePolygon {
+            inclusion: p.inclusion,
+            vertices,
+        });
+    }
+    for (i, c) in g.circles.iter().enumerate() {
+        let place = format!("geoFence.circles[{i}].circle");
+        let r = c.circle.radius;
+        if !(r.is_finite() && r > 0.0) {
+            return Err(ContentError::new(
+                format!("{place}.radius"),
+                format!("{r} is not a positive distance"),
+            ));
+        }
+        out.circles.push(fence::FenceCircle {
+            inclusion: c.inclusion,
+            center: fence_point(
+                c.circle.center[0],
+                c.circle.center[1],
+                format!("{place}.center"),
+            )?,
+            radius_m: r,
+        });
+    }
+    Ok(out)
+}
+
+fn rally_from_file(r: &RallyPoints) -> Result<Vec<RallyPoint>, ContentError> {
+    r.points
+        .iter()
+        .enumerate()
+        .map(|(i, &[lat, lon, alt])| {
+            let place = format!("rallyPoints.points[{i}]");
+            super::check_lat_lon(lat, lon).map_err(|msg| ContentError::new(&place, msg))?;
+            if !alt.is_finite() {
+                return Err(ContentError::new(place, "altitude is not a number"));
+            }
+            Ok(RallyPoint::new(lat, lon, alt, AltFrame::Relative))
+        })
+        .collect()
 }
 
 fn simple_to_model(it: &SimpleItem, i: usize) -> Result<MissionItem, ContentError> {
@@ -811,12 +948,117 @@ mod tests {
         assert_eq!(file.geo_fence.circles[0].circle.radius, 120.5);
         assert!(!file.geo_fence.polygons[0].inclusion);
         assert_eq!(file.rally_points.points, vec![[47.4, 8.55, 500.0]]);
-        assert!(read_plan(&v.to_string()).is_ok());
+        // ...and carried into the mission.
+        let m = read_plan(&v.to_string()).unwrap();
+        let c = m.fence.circles[0];
+        assert!(c.inclusion);
+        assert_eq!(
+            (c.center.lat_e7, c.center.lon_e7, c.radius_m),
+            (473_900_000, 85_400_000, 120.5)
+        );
+        let p = &m.fence.polygons[0];
+        assert!(!p.inclusion);
+        assert_eq!(
+            p.vertices
+                .iter()
+                .map(|v| (v.lat_e7, v.lon_e7))
+                .collect::<Vec<_>>(),
+            vec![
+                (470_000_000, 80_000_000),
+                (471_000_000, 80_000_000),
+                (471_000_000, 81_000_000)
+            ]
+        );
+        assert_eq!(
+            m.rally,
+            vec![RallyPoint::new(47.4, 8.55, 500.0, AltFrame::Relative)]
+        );
+        let mut bad = v.clone();
+        bad["geoFence"]["polygons"][0]["polygon"] = json!([[47.0, 8.0], [47.1, 8.0]]);
+        assert_eq!(
+            read_plan(&bad.to_string()).unwrap_err().place,
+            "geoFence.polygons[0].polygon"
+        );
+        let mut bad = v.clone();
+        bad["geoFence"]["polygons"][0]["polygon"][1] = json!([95.0, 8.0]);
+        assert_eq!(
+            read_plan(&bad.to_string()).unwrap_err().place,
+            "geoFence.polygons[0].polygon[1]"
+        );
+        let mut bad = v.clone();
+        bad["geoFence"]["circles"][0]["circle"]["radius"] = json!(-3.0);
+        assert_eq!(
+            read_plan(&bad.to_string()).unwrap_err().place,
+            "geoFence.circles[0].circle.radius"
+        );
+        let mut bad = v.clone();
+        bad["rallyPoints"]["points"][0] = json!([47.4, 181.0, 500.0]);
+        assert_eq!(
+            read_plan(&bad.to_string()).unwrap_err().place,
+            "rallyPoints.points[0]"
+        );
         v["geoFence"]["circles"][0]["circle"]["radius"] = json!("wide");
         assert_eq!(
             read_plan(&v.to_string()).unwrap_err().place,
             "geoFence.circles[0].circle.radius"
         );
+    }
+
+    #[test]
+    fn fence_and_rally_points_are_written_in_qgcs_layout_and_read_back() {
+        // QGC's guide, "Plan File Format": geoFence version 2 holds `polygons` (each
+        // `inclusion`, `polygon` of [lat, lon], `version` 1) and `circles` (each
+        // `circle` {`center` [lat, lon], `radius`}, `inclusion`, `version` 1);
+        // rallyPoints version 2 holds `points` of [lat, lon, alt above home].
+        let mut m = sample();
+        m.fence = Geofence {
+            polygons: vec![fence::FencePolygon {
+                inclusion: true,
+                vertices: vec![
+                    FencePoint::new(47.39, 8.54),
+                    FencePoint::new(47.41, 8.54),
+                    FencePoint::new(47.41, 8.56),
+                ],
+            }],
+            circles: vec![fence::FenceCircle {
+                inclusion: false,
+                center: FencePoint::new(47.40, 8.55),
+                radius_m: 75.0,
+            }],
+            max_alt_amsl_m: None,
+        };
+        m.rally = vec![
+            RallyPoint::new(47.4012345, 8.5512345, 120.25, AltFrame::Relative),
+            // AMSL is written relative to the home (487.989 m).
+            RallyPoint::new(47.402, 8.552, 600.0, AltFrame::Amsl),
+        ];
+        let s = write_plan(&m).unwrap();
+        let v: Value = serde_json::from_str(&s).unwrap();
+        assert_eq!(
+            v["geoFence"],
+            json!({
+                "circles": [{"circle": {"center": [47.40, 8.55], "radius": 75.0},
+                             "inclusion": false, "version": 1}],
+                "polygons": [{"inclusion": true,
+                              "polygon": [[47.39, 8.54], [47.41, 8.54], [47.41, 8.56]],
+                              "version": 1}],
+                "version": 2
+            })
+        );
+        assert_eq!(v["rallyPoints"]["version"], 2);
+        assert_eq!(
+            v["rallyPoints"]["points"][0],
+            json!([47.4012345, 8.5512345, 120.25])
+        );
+        let rel = v["rallyPoints"]["points"][1][2].as_f64().unwrap();
+        assert!((rel - (600.0 - 487.989)).abs() < 1e-3, "{rel}");
+        let back = read_plan(&s).unwrap();
+        assert_eq!(back.fence, m.fence);
+        assert_eq!(back.rally[0], m.rally[0]);
+        assert_eq!(back.rally[1].frame, AltFrame::Relative);
+        // A terrain-frame rally point has no place in a .plan.
+        m.rally[0].frame = AltFrame::Terrain;
+        assert_eq!(write_plan(&m).unwrap_err().place, "rallyPoints.points[0]");
     }
 
     #[test]

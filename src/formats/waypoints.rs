@@ -75,6 +75,29 @@ pub fn write_waypoints(mission: &Mission) -> Result<String, ContentError> {
     Ok(out)
 }
 
+/// A mission's geofence as a QGC WPL 110 file: line 0 the mission's home, then the
+/// fence items (MAV_CMD 5001-5004, each polygon's vertices in order with the vertex
+/// count in param1). This is what Mission Planner's plan screen saves and loads with
+/// its list set to Fence, the same file format as a mission (the `.fen` format it
+/// also reads is the old FENCE_POINT protocol's, which ArduPilot 4 no longer uses).
+pub fn write_fence_waypoints(mission: &Mission) -> Result<String, ContentError> {
+    write_list(mission, mission.fence.to_items())
+}
+
+/// A mission's rally points as a QGC WPL 110 file: line 0 the home, then one
+/// MAV_CMD_NAV_RALLY_POINT (5100) per point, altitude relative to home: what Mission
+/// Planner saves and loads with its list set to Rally.
+pub fn write_rally_waypoints(mission: &Mission) -> Result<String, ContentError> {
+    write_list(mission, mission.rally.iter().map(|r| r.to_item()).collect())
+}
+
+fn write_list(mission: &Mission, items: Vec<MissionItem>) -> Result<String, ContentError> {
+    let mut list = Mission::new(mission.firmware, mission.vehicle_type);
+    list.home = mission.home;
+    list.items = items;
+    write_waypoints(&list)
+}
+
 /// The shortest decimal that reads back as the same f32; `NaN` for NaN, the spelling
 /// .NET (Mission Planner), Qt (QGC), Python (pymavlink) and Rust all parse.
 fn number(x: f32) -> String {

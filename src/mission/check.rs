@@ -94,6 +94,15 @@ pub enum ProblemKind {
     /// A waypoint's acceptance radius is so large that the autopilot turns for the
     /// next one well before it, off the path checked.
     AcceptanceTooLarge,
+    /// The flight leaves an inclusion fence of the mission (the autopilot's fence
+    /// action, RTL by default, would cut it short).
+    OutsideFence,
+    /// The flight passes through an exclusion zone (a no-fly polygon or circle), or
+    /// closer to one than the lateral margin.
+    InNoFlyZone,
+    /// A rally point's loiter circle does not keep the clearance over the terrain,
+    /// rises above the ceiling, or is over unknown ground.
+    RallyPointUnsafe,
 }
 
 /// What a part of a path is called in a message ("the leg", "the turn arc", ...).

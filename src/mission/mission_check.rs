@@ -214,6 +214,20 @@ pub fn check_mission_with(
         });
     }
     let mut problems = Vec::new();
+    let drawn: Vec<[f64; 3]> = if m.fence.is_empty() && m.rally.is_empty() {
+        Vec::new()
+    } else {
+        flight.drawn_path(grid.cell_m().max(10.0), grid)
+    };
+    let drawn_xy: Vec<[f64; 2]> = drawn.iter().map(|p| [p[0], p[1]]).collect();
+    let fence_rally = fence_rally_problems(
+        m,
+        &drawn_xy,
+        grid,
+        frame,
+        limits,
+        settings.rtl_loiter_radius_m.max(settings.turn_radius_m),
+    )?;
     for p in &report.problems {
         let label = match span(p.part) {
             ("leg", a, b) => format!("leg from item {a} to item {b}"),
@@ -225,6 +239,7 @@ pub fn check_mission_with(
             at: to_geo(p.at_m)?,
         });
     }
+    problems.extend(fence_rally);
     Ok(MissionCheck {
         clearance_m: limits.clearance_m,
         turn_radius_m: settings.turn_radius_m,
@@ -237,4 +252,151 @@ pub fn check_mission_with(
         notes: flight.notes,
         report,
     })
+}
+
+/// A fence or rally point in local metres.
+fn local_ring(
+    frame: &LocalFrame,
+    pts: &[crate::mission::fence::FencePoint],
+) -> Result<Vec<[f64; 2]>, TerrainError> {
+    // The readers refuse positions off the globe, so these are in range.
+    let geo: Vec<Wgs84> = pts
+        .iter()
+        .map(|p| Wgs84 {
+            lat_deg: p.lat_deg(),
+            lon_deg: p.lon_deg(),
+        })
+        .collect();
+    Ok(frame
+        .to_local_many(&geo)?
+        .into_iter()
+        .map(|(x, y)| [x, y])
+        .collect())
+}
+
+/// The fence and rally points of a mission against its flight (`flown_m`, the flight
+/// as drawn, a DEM cell apart) and the terrain:
+/// - every flown point inside every inclusion polygon and circle ([`ProblemKind::OutsideFence`]);
+/// - every flown segment at least the lateral margin clear of every exclusion polygon
+///   and circle ([`ProblemKind::InNoFlyZone`]);
+/// - every rally point's loiter circle (`loiter_radius_m`, widened by the lateral
+///   margin) the clearance above the highest ground under it and under the ceiling
+///   ([`ProblemKind::RallyPointUnsafe`]). A rally altitude relative to home needs the
+///   mission's home.
+///
+/// One problem per fence area or rally point: the first place it fails.
+pub fn fence_rally_problems(
+    m: &Mission,
+    flown_m: &[[f64; 2]],
+    grid: &dyn Ground,
+    frame: &LocalFrame,
+    limits: &CheckLimits,
+    loiter_radius_m: f64,
+) -> Result<Vec<ProblemSummary>, TerrainError> {
+    use super::fence_plan::{circle_polygon, inside, segment_near};
+    let mut out = Vec::new();
+    let geo = |p: [f64; 2]| frame.to_wgs84(p[0], p[1]).ok();
+    let margin = limits.lateral_margin_m;
+    for (k, poly) in m.fence.polygons.iter().enumerate() {
+        let ring = local_ring(frame, &poly.vertices)?;
+        if poly.inclusion {
+            if let Some(p) = flown_m.iter().find(|p| !inside(&ring, **p)) {
+                out.push(ProblemSummary {
+                    kind: ProblemKind::OutsideFence,
+                    message: format!(
+                        "the flight leaves inclusion fence polygon {k}: the fence action \
+                         (RTL by default) would cut it short"
+                    ),
+                    at: geo(*p),
+                });
+            }
+        } else if let Some(w) = flown_m
+            .windows(2)
+            .find(|w| segment_near(&ring, w[0], w[1], margin))
+        {
+            out.push(ProblemSummary {
+                kind: ProblemKind::InNoFlyZone,
+                message: format!(
+                    "the flight passes within {margin:.0} m (the lateral margin) of exclusion \
+                     polygon {k}, or through it"
+                ),
+                at: geo(w[0]),
+            });
+        }
+    }
+    for (k, c) in m.fence.circles.iter().enumerate() {
+        let centre = local_ring(frame, &[c.center])?[0];
+        let d = |p: &[f64; 2]| (p[0] - centre[0]).hypot(p[1] - centre[1]);
+        let bad = if c.inclusion {
+            flown_m.iter().find(|p| d(p) >= c.radius_m)
+        } else {
+            flown_m.iter().find(|p| d(p) < c.radius_m + margin)
+        };
+        if let Some(p) = bad {
+            out.push(ProblemSummary {
+                kind: if c.inclusion {
+                    ProblemKind::OutsideFence
+                } else {
+                    ProblemKind::InNoFlyZone
+                },
+                message: if c.inclusion {
+                    format!("the flight leaves inclusion fence circle {k}")
+                } else {
+                    format!(
+                        "the flight passes within {margin:.0} m (the lateral margin) of \
+                         exclusion circle {k}, or through it"
+                    )
+                },
+                at: geo(*p),
+            });
+        }
+    }
+    for (k, r) in m.rally.iter().enumerate() {
+        let c = local_ring(
+            frame,
+            &[crate::mission::fence::FencePoint {
+                lat_e7: r.lat_e7,
+                lon_e7: r.lon_e7,
+            }],
+        )?[0];
+        let at = geo(c);
+        let mut fail = |why: String| {
+            out.push(ProblemSummary {
+                kind: ProblemKind::RallyPointUnsafe,
+                message: format!("rally point {k}: {why}"),
+                at,
+            })
+        };
+        let highest = match grid.highest_in_m(&circle_polygon(c, loiter_radius_m + margin)) {
+            Ok(h) => h,
+            Err(why) => {
+                fail(format!("its loiter circle is over {why}"));
+                continue;
+            }
+        };
+        let alt = f64::from(r.alt_m);
+        let amsl = match r.frame {
+            super::AltFrame::Amsl => Some(alt),
+            super::AltFrame::Relative => m.home.map(|h| h.alt_amsl_m + alt),
+            super::AltFrame::Terrain => grid.elevation_m(c[0], c[1]).ok().map(|g| g + alt),
+        };
+        let Some(amsl) = amsl else {
+            fail("its altitude is relative to a home the mission does not have".into());
+            continue;
+        };
+        if amsl - highest < limits.clearance_m {
+            fail(format!(
+                "its {loiter_radius_m:.0} m loiter circle at {amsl:.1} m AMSL is {:.1} m above \
+                 the highest ground within the lateral margin ({highest:.1} m), less than the \
+                 {:.0} m clearance",
+                amsl - highest,
+                limits.clearance_m
+            ));
+        } else if let Some(ceiling) = limits.ceiling_amsl_m.filter(|c| amsl > *c) {
+            fail(format!(
+                "its altitude {amsl:.1} m AMSL is above the {ceiling:.0} m ceiling"
+            ));
+        }
+    }
+    Ok(out)
 }

@@ -6,6 +6,7 @@ pub mod aircraft;
 pub mod build;
 pub mod check;
 pub mod fence;
+pub mod fence_plan;
 pub mod flight;
 pub mod flight_path;
 pub mod mission_check;

@@ -1,4 +1,4 @@
-//! The five files of a planned mission, written as a set: every text is rendered
+//! The seven files of a planned mission, written as a set: every text is rendered
 //! first, then each goes into a temporary file beside its target, and only when all
 //! of them are on disk are they renamed into place. A failure before the renames
 //! leaves the old set (or nothing) and no temporary files.
@@ -17,16 +17,22 @@ pub struct MissionFiles {
     pub geojson: PathBuf,
     pub kml: PathBuf,
     pub route_json: PathBuf,
+    /// The geofence for Mission Planner (QGC WPL 110 with MAV_CMD 5001-5004).
+    pub fence_waypoints: PathBuf,
+    /// The rally points for Mission Planner (QGC WPL 110 with MAV_CMD 5100).
+    pub rally_waypoints: PathBuf,
 }
 
 impl MissionFiles {
-    pub fn all(&self) -> [&Path; 5] {
+    pub fn all(&self) -> [&Path; 7] {
         [
             &self.plan,
             &self.waypoints,
             &self.geojson,
             &self.kml,
             &self.route_json,
+            &self.fence_waypoints,
+            &self.rally_waypoints,
         ]
     }
 }
@@ -62,8 +68,9 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> WriteError + '_ {
     }
 }
 
-/// Write NAME.plan, NAME.waypoints, NAME.geojson, NAME.kml and NAME.route.json into
-/// `out_dir` (created if missing), all or none.
+/// Write NAME.plan, NAME.waypoints, NAME.geojson, NAME.kml, NAME.route.json,
+/// NAME.fence.waypoints and NAME.rally.waypoints into `out_dir` (created if missing),
+/// all or none.
 pub fn write_mission_files(
     planned: &PlannedMission,
     out_dir: &Path,
@@ -101,6 +108,20 @@ pub fn write_mission_files(
             render(".kml", formats::kml::write_kml(m, Some(route_amsl)))?,
         ),
         ("route.json", planned.route.to_json()),
+        (
+            "fence.waypoints",
+            render(
+                ".fence.waypoints",
+                formats::waypoints::write_fence_waypoints(m),
+            )?,
+        ),
+        (
+            "rally.waypoints",
+            render(
+                ".rally.waypoints",
+                formats::waypoints::write_rally_waypoints(m),
+            )?,
+        ),
     ];
     std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
     let target = |ext: &str| out_dir.join(format!("{name}.{ext}"));
@@ -137,5 +158,7 @@ pub fn write_mission_files(
         geojson: target("geojson"),
         kml: target("kml"),
         route_json: target("route.json"),
+        fence_waypoints: target("fence.waypoints"),
+        rally_waypoints: target("rally.waypoints"),
     })
 }

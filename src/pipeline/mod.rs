@@ -12,6 +12,7 @@
 //! through here, so they plan the same way for the same request.
 
 mod climbout;
+mod fence;
 mod files;
 mod request;
 
@@ -277,8 +278,22 @@ pub fn plan_route_on(
     progress: Progress,
 ) -> Result<(RouteLocal, Route), MissionError> {
     let req = planner_request(t, r)?;
+    // No-fly zones are terrain to the planner: its own copy of the grid is raised
+    // above the ceiling there (see the fence module).
+    let raised = if r.no_fly.is_empty() {
+        None
+    } else {
+        let zones = fence::no_fly_local(t, r)?;
+        Some(fence::raise_no_fly(
+            &t.grid,
+            &zones,
+            r.lateral_margin_m,
+            r.ceiling_amsl_m,
+        ))
+    };
+    let grid = raised.as_ref().unwrap_or(&t.grid);
     let local =
-        crate::plan::plan_route_with_progress(&t.grid, &req, progress).map_err(|e| match &e {
+        crate::plan::plan_route_with_progress(grid, &req, progress).map_err(|e| match &e {
             PlanError::OutsideDem { which, .. }
             | PlanError::InsideTerrain { which, .. }
             | PlanError::NotConnected { which, .. } => MissionError::Point {
@@ -396,7 +411,15 @@ pub fn mission_from_curve(
         },
         tighten_turns: a.kind == VehicleKind::Multirotor,
     };
-    let wps_local = curve_to_waypoints(&curve, grid, &settings).map_err(|e| {
+    let zones = fence::no_fly_local(t, r)?;
+    let walled = fence::NoFlyGround {
+        inner: grid,
+        zones: &zones,
+        widen_m: r.lateral_margin_m,
+        high_m: fence::no_fly_height_m(r),
+    };
+    let leg_ground: &dyn Ground = if zones.is_empty() { grid } else { &walled };
+    let wps_local = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
         let at = match &e {
             WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
             WaypointError::TooShort => None,
@@ -524,9 +547,26 @@ pub fn mission_from_curve(
             .notes
             .push("the ground on the way home is unknown: no RTL altitude clears it".into());
     }
-    let flown_path_amsl = flown_path(t, &chosen.mission, a, &ctx.settings)?;
+    let (flown_path_amsl, flown_m) = flown_path(t, &chosen.mission, a, &ctx.settings)?;
+    // The fence and rally points go with the mission chosen, and are checked as the
+    // .plan file holds them, read back.
+    let mut mission = chosen.mission;
+    mission.fence = fence::plan_fence(t, r, &flown_m)?;
+    let loiter_m = ctx.settings.rtl_loiter_radius_m.max(a.turn_radius_m);
+    let route = fence::route_of(t, &mission)?;
+    mission.rally = fence::rally_points(t, r, home.alt_amsl_m, &route, loiter_m, &mut check.notes)?;
+    let reread = formats::plan::read_plan(&formats::plan::write_plan(&mission)?)?;
+    let fence_problems = crate::mission::mission_check::fence_rally_problems(
+        &reread,
+        &flown_m,
+        t.ground(),
+        &t.frame,
+        &limits,
+        loiter_m,
+    )?;
+    check.problems.extend(fence_problems);
     Ok(CheckedMission {
-        mission: chosen.mission,
+        mission,
         check,
         rtl_alt_above_home_m: ctx.settings.rtl_alt_above_home_m,
         flown_path_amsl,
@@ -536,25 +576,29 @@ pub fn mission_from_curve(
 }
 
 /// The flight the check modelled, as a drawing: one point a DEM cell apart (at least
-/// 10 m), so that every helix and turn shows its shape.
+/// 10 m), so that every helix and turn shows its shape; in WGS84 with altitudes, and
+/// in local metres.
+#[allow(clippy::type_complexity)]
 fn flown_path(
     t: &Terrain,
     m: &Mission,
     a: &crate::mission::Aircraft,
     settings: &FlightSettings,
-) -> Result<Vec<(f64, f64, f64)>, MissionError> {
+) -> Result<(Vec<(f64, f64, f64)>, Vec<[f64; 2]>), MissionError> {
     let flight = build_flight(m, a, t.ground(), &t.frame, settings).map_err(|e| match e {
         FlightError::Mission(b) => MissionError::Build(b),
         FlightError::Terrain(e) => MissionError::Terrain(e),
     })?;
     let pts = flight.drawn_path(t.grid.cell_m().max(10.0), t.ground());
     let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p[0], p[1])).collect();
-    Ok(t.frame
+    let geo = t
+        .frame
         .to_wgs84_many(&xy)?
         .into_iter()
         .zip(&pts)
         .map(|(g, p)| (g.lat_deg, g.lon_deg, p[2]))
-        .collect())
+        .collect();
+    Ok((geo, pts.iter().map(|p| [p[0], p[1]]).collect()))
 }
 
 /// The main job: route, waypoints, mission, check. A mission that fails its check

@@ -83,12 +83,25 @@ pub struct MissionRequest {
     pub lateral_margin_m: f64,
     /// Largest distance of a leg from the planned curve.
     pub max_deviation_m: f64,
+    /// How far the inclusion fence keeps outside the corridor the check used (the
+    /// lateral margin either side of the flight as flown): room for position error
+    /// and for the overshoot of a turn back before the fence is breached.
+    pub fence_margin_m: f64,
+    /// A rally point every this much of the route, and one at the goal.
+    pub rally_spacing_m: f64,
+    /// No-fly polygons (outer rings, WGS84, not closed): the route keeps the lateral
+    /// margin clear of them, and each goes into the fence as an exclusion polygon.
+    pub no_fly: Vec<Vec<Wgs84>>,
     pub planner: PlannerSettings,
 }
 
 impl MissionRequest {
     pub const DEFAULT_LATERAL_MARGIN_M: f64 = 30.0;
     pub const DEFAULT_MAX_DEVIATION_M: f64 = 100.0;
+    pub const DEFAULT_FENCE_MARGIN_M: f64 = 50.0;
+    pub const DEFAULT_RALLY_SPACING_M: f64 = 5_000.0;
+    /// Largest rally spacing: 1000 km, beyond any route a DEM holds.
+    pub const MAX_RALLY_SPACING_M: f64 = 1_000_000.0;
 
     /// A request with every default: the vehicle's aircraft limits, relative altitudes,
     /// PX4, a loiter at the goal, a 30 m lateral margin.
@@ -116,6 +129,9 @@ impl MissionRequest {
             rtl_alt_above_home_m: None,
             lateral_margin_m: Self::DEFAULT_LATERAL_MARGIN_M,
             max_deviation_m: Self::DEFAULT_MAX_DEVIATION_M,
+            fence_margin_m: Self::DEFAULT_FENCE_MARGIN_M,
+            rally_spacing_m: Self::DEFAULT_RALLY_SPACING_M,
+            no_fly: Vec::new(),
             planner: PlannerSettings::default(),
         }
     }
@@ -178,6 +194,18 @@ impl MissionRequest {
                 self.max_deviation_m,
                 distance,
                 dist(self.max_deviation_m),
+            ),
+            (
+                "fence_margin",
+                self.fence_margin_m,
+                distance,
+                dist(self.fence_margin_m),
+            ),
+            (
+                "rally_spacing",
+                self.rally_spacing_m / 1000.0,
+                "a distance above 0 and at most 1000 km",
+                self.rally_spacing_m > 0.0 && self.rally_spacing_m <= Self::MAX_RALLY_SPACING_M,
             ),
             (
                 "cruise_speed",
@@ -269,6 +297,7 @@ impl MissionRequest {
         }
         self.validate_loiter()?;
         self.validate_sizes()?;
+        self.validate_no_fly()?;
         if self.frame == AltFrame::Terrain && self.firmware == Firmware::Px4 {
             return Err(RequestError::TerrainFrameOnPx4);
         }
@@ -308,6 +337,41 @@ impl MissionRequest {
             }),
             None => Ok(()),
         }
+    }
+
+    /// No-fly polygons of at least three vertices, together few enough that the fence
+    /// keeps room for an inclusion polygon of eight vertices within the autopilots'
+    /// fence budget ([`crate::mission::fence_plan::MAX_FENCE_ITEMS`]), and neither the
+    /// start nor the goal inside one.
+    fn validate_no_fly(&self) -> Result<(), RequestError> {
+        use crate::mission::fence_plan::{MAX_FENCE_ITEMS, inside};
+        let total: usize = self.no_fly.iter().map(Vec::len).sum();
+        if let Some(i) = self.no_fly.iter().position(|p| p.len() < 3) {
+            return Err(RequestError::NoFly(format!(
+                "polygon {i} has {} vertices (a polygon needs 3)",
+                self.no_fly[i].len()
+            )));
+        }
+        if total + 8 > MAX_FENCE_ITEMS {
+            return Err(RequestError::NoFly(format!(
+                "{total} vertices in all; the fence both autopilots store holds \
+                 {MAX_FENCE_ITEMS} items, and the inclusion polygon needs 8 of them: simplify \
+                 the polygons to {} vertices in all",
+                MAX_FENCE_ITEMS - 8
+            )));
+        }
+        for (i, poly) in self.no_fly.iter().enumerate() {
+            // Degrees are fine for "is it inside" at this scale.
+            let ring: Vec<[f64; 2]> = poly.iter().map(|p| [p.lon_deg, p.lat_deg]).collect();
+            for (what, p) in [("start", self.start), ("goal", self.goal)] {
+                if inside(&ring, [p.lon_deg, p.lat_deg]) {
+                    return Err(RequestError::NoFly(format!(
+                        "the {what} {p} is inside no-fly polygon {i}"
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The planner's sizes, each within its stated limit, and their product (the
@@ -373,6 +437,8 @@ pub enum RequestError {
         loiter_radius_m: f64,
         turn_radius_m: f64,
     },
+    #[error("no_fly: {0}")]
+    NoFly(String),
     #[error("{key} must be {min} to {max}, not {value}")]
     TooLarge {
         key: &'static str,

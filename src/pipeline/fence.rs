@@ -1,0 +1,260 @@
+//! The fence and rally points of a planned mission, and the no-fly polygons as the
+//! planner and the waypoint step see them.
+//!
+//! - No-fly polygons are made terrain: the planner's grid copy is raised above the
+//!   ceiling inside each polygon widened by the lateral margin ([`raise_no_fly`]),
+//!   and the waypoint step reads the ground through [`NoFlyGround`], which is as high
+//!   there. Neither can then route through them; the planner itself is untouched.
+//!   The check reads the true ground and checks the zones as zones
+//!   ([`crate::mission::mission_check::fence_rally_problems`]).
+//! - The inclusion fence is the convex polygon of at most
+//!   [`MAX_FENCE_ITEMS`] items (less the no-fly vertices) that keeps
+//!   `lateral_margin_m + fence_margin_m` outside every point of the flight as flown.
+//! - Rally points: see [`rally_points`].
+
+use super::{FILE_ROUNDING_M, MissionError, MissionRequest, Terrain};
+use crate::coords::Wgs84;
+use crate::mission::fence::{FencePoint, FencePolygon, Geofence, RallyPoint};
+use crate::mission::fence_plan::{
+    MAX_FENCE_ITEMS, MAX_RALLY_POINTS, circle_polygon, distance_to_edges, enclosing_polygon,
+    inside, point_at, rally_positions, segment_near,
+};
+use crate::mission::{AltFrame, Mission};
+use crate::terrain::{ElevationGrid, Ground, NoHeight};
+
+/// How far above the ceiling a no-fly zone is raised: any height above it would do.
+const NO_FLY_RAISE_M: f64 = 1000.0;
+
+/// The no-fly polygons in local metres.
+pub(crate) fn no_fly_local(
+    t: &Terrain,
+    r: &MissionRequest,
+) -> Result<Vec<Vec<[f64; 2]>>, MissionError> {
+    r.no_fly
+        .iter()
+        .map(|poly| {
+            Ok(t.frame
+                .to_local_many(poly)?
+                .into_iter()
+                .map(|(x, y)| [x, y])
+                .collect())
+        })
+        .collect()
+}
+
+/// Whether `p` is inside a zone or within `widen_m` of it.
+fn in_zone(zones: &[Vec<[f64; 2]>], widen_m: f64, p: [f64; 2]) -> bool {
+    zones
+        .iter()
+        .any(|z| inside(z, p) || distance_to_edges(z, p) <= widen_m)
+}
+
+/// A copy of the planner's grid with every cell whose centre is within `widen_m` of
+/// a zone (or in it) raised [`NO_FLY_RAISE_M`] above the ceiling.
+pub(crate) fn raise_no_fly(
+    grid: &ElevationGrid,
+    zones: &[Vec<[f64; 2]>],
+    widen_m: f64,
+    ceiling_amsl_m: f64,
+) -> ElevationGrid {
+    let mut g = grid.clone();
+    let high = (ceiling_amsl_m + NO_FLY_RAISE_M) as f32;
+    // A cell's height reaches half a cell diagonal beyond its centre by interpolation.
+    let reach = widen_m + grid.cell_m();
+    let (w, h) = (g.raster.width, g.raster.height);
+    for row in 0..h {
+        for col in 0..w {
+            let (x, y) = g.raster.pixel_centre(col, row);
+            if in_zone(zones, reach, [x, y]) {
+                g.raster.heights_m[row * w + col] = high;
+            }
+        }
+    }
+    g
+}
+
+/// The ground with the no-fly zones (widened) as high walls above the ceiling: what
+/// the waypoint step reads, so that no leg it picks cuts through a zone.
+pub(crate) struct NoFlyGround<'a> {
+    pub inner: &'a dyn Ground,
+    pub zones: &'a [Vec<[f64; 2]>],
+    pub widen_m: f64,
+    pub high_m: f64,
+}
+
+impl Ground for NoFlyGround<'_> {
+    fn elevation_m(&self, x_m: f64, y_m: f64) -> Result<f64, NoHeight> {
+        if in_zone(self.zones, self.widen_m, [x_m, y_m]) {
+            Ok(self.high_m)
+        } else {
+            self.inner.elevation_m(x_m, y_m)
+        }
+    }
+
+    fn cell_m(&self) -> f64 {
+        self.inner.cell_m()
+    }
+
+    fn lowest_m(&self) -> Option<f64> {
+        self.inner.lowest_m()
+    }
+
+    fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
+        let n = poly_m.len();
+        let touches = self.zones.iter().any(|z| {
+            z.iter().any(|v| inside(poly_m, *v))
+                || (0..n).any(|i| segment_near(z, poly_m[i], poly_m[(i + 1) % n], self.widen_m))
+        });
+        if touches {
+            Ok(self.high_m)
+        } else {
+            self.inner.highest_in_m(poly_m)
+        }
+    }
+}
+
+/// The raised height of [`NoFlyGround`] for a request.
+pub(crate) fn no_fly_height_m(r: &MissionRequest) -> f64 {
+    r.ceiling_amsl_m + NO_FLY_RAISE_M
+}
+
+fn to_fence_points(t: &Terrain, pts: &[[f64; 2]]) -> Result<Vec<FencePoint>, MissionError> {
+    let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p[0], p[1])).collect();
+    Ok(t.frame
+        .to_wgs84_many(&xy)?
+        .into_iter()
+        .map(|g| FencePoint::new(g.lat_deg, g.lon_deg))
+        .collect())
+}
+
+/// The fence for a flight (`flown_m`, the flight as flown, local metres): the no-fly
+/// polygons as exclusion polygons, then the inclusion polygon in the items left, and
+/// the ceiling as the altitude limit.
+pub(crate) fn plan_fence(
+    t: &Terrain,
+    r: &MissionRequest,
+    flown_m: &[[f64; 2]],
+) -> Result<Geofence, MissionError> {
+    let mut fence = Geofence {
+        max_alt_amsl_m: Some(r.ceiling_amsl_m),
+        ..Geofence::default()
+    };
+    let excl: usize = r.no_fly.iter().map(Vec::len).sum();
+    let poly = enclosing_polygon(
+        flown_m,
+        r.lateral_margin_m + r.fence_margin_m,
+        MAX_FENCE_ITEMS - excl,
+    );
+    if poly.len() >= 3 {
+        fence.polygons.push(FencePolygon {
+            inclusion: true,
+            vertices: to_fence_points(t, &poly)?,
+        });
+    }
+    for zone in &r.no_fly {
+        fence.polygons.push(FencePolygon {
+            inclusion: false,
+            vertices: zone
+                .iter()
+                .map(|p: &Wgs84| FencePoint::new(p.lat_deg, p.lon_deg))
+                .collect(),
+        });
+    }
+    Ok(fence)
+}
+
+/// Rally points along the route (`route_m`: home, then every positional item, local
+/// metres): one every `rally_spacing_m` and one at the goal, at most
+/// [`MAX_RALLY_POINTS`]. Each is at the altitude (relative to home) that keeps the
+/// clearance above the highest ground under its loiter circle (`loiter_radius_m`)
+/// widened by the lateral margin, plus the file rounding. Where that is above the
+/// ceiling, the lowest such place within a quarter spacing along the route is taken
+/// instead; where there is none, there is no rally point, and a note says so.
+pub(crate) fn rally_points(
+    t: &Terrain,
+    r: &MissionRequest,
+    home_amsl_m: f64,
+    route_m: &[[f64; 2]],
+    loiter_radius_m: f64,
+    notes: &mut Vec<String>,
+) -> Result<Vec<RallyPoint>, MissionError> {
+    let ground = t.ground();
+    let mut cum = vec![0.0];
+    for w in route_m.windows(2) {
+        let l = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        cum.push(cum.last().copied().unwrap_or(0.0) + l);
+    }
+    let total = cum.last().copied().unwrap_or(0.0);
+    let need_amsl = |p: [f64; 2]| -> Option<f64> {
+        let hi = ground
+            .highest_in_m(&circle_polygon(p, loiter_radius_m + r.lateral_margin_m))
+            .ok()?;
+        Some(hi + r.clearance_m + FILE_ROUNDING_M)
+    };
+    let ceiling = r.ceiling_amsl_m - FILE_ROUNDING_M;
+    let mut out: Vec<RallyPoint> = Vec::new();
+    let wanted = rally_positions(route_m, r.rally_spacing_m, MAX_RALLY_POINTS);
+    let step_m = t.grid.cell_m().max(50.0);
+    for (k, &(p, d)) in wanted.iter().enumerate() {
+        let mut best = need_amsl(p).filter(|a| *a <= ceiling).map(|a| (a, p));
+        if best.is_none() {
+            let reach = 0.25 * r.rally_spacing_m.min(total);
+            let n = (reach / step_m).ceil() as i64;
+            for j in -n..=n {
+                let dd = (d + j as f64 * step_m).clamp(0.0, total);
+                let q = point_at(route_m, &cum, dd);
+                if let Some(a) = need_amsl(q).filter(|a| *a <= ceiling)
+                    && best.is_none_or(|b| a < b.0)
+                {
+                    best = Some((a, q));
+                }
+            }
+        }
+        let Some((amsl, q)) = best else {
+            notes.push(format!(
+                "no rally point near {:.1} km along the route{}: no loiter circle there keeps \
+                 the clearance under the ceiling",
+                d / 1000.0,
+                if k + 1 == wanted.len() {
+                    " (the goal)"
+                } else {
+                    ""
+                }
+            ));
+            continue;
+        };
+        let g = t.frame.to_wgs84(q[0], q[1])?;
+        // Relative to home, as QGC and Mission Planner write rally altitudes; a
+        // millimetre up so that the float32 in the file is not below what was chosen.
+        let rel = ((amsl - home_amsl_m) * 1000.0).ceil() / 1000.0;
+        out.push(RallyPoint::new(
+            g.lat_deg,
+            g.lon_deg,
+            rel,
+            AltFrame::Relative,
+        ));
+    }
+    Ok(out)
+}
+
+/// Home and every positional item, in local metres: the route the rally points go along.
+pub(crate) fn route_of(t: &Terrain, m: &Mission) -> Result<Vec<[f64; 2]>, MissionError> {
+    let mut geo = Vec::new();
+    if let Some(h) = m.home {
+        geo.push(Wgs84 {
+            lat_deg: h.lat_deg(),
+            lon_deg: h.lon_deg(),
+        });
+    }
+    for it in m.items.iter().filter(|i| i.is_positional()) {
+        geo.push(Wgs84 {
+            lat_deg: crate::mission::model::e7_to_deg(it.lat_e7),
+            lon_deg: crate::mission::model::e7_to_deg(it.lon_e7),
+        });
+    }
+    Ok(t.frame
+        .to_local_many(&geo)?
+        .into_iter()
+        .map(|(x, y)| [x, y])
+        .collect())
+}
