@@ -64,7 +64,7 @@ fn rainier_plans_through_the_library_and_its_waypoints_clear_the_dem() {
 }
 
 #[test]
-fn the_five_files_are_written_as_a_set() {
+fn the_seven_files_are_written_as_a_set() {
     let t = Terrain::open(RAINIER.as_ref()).unwrap();
     let planned = plan_mission(&t, &rainier(), &no_progress).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -77,9 +77,11 @@ fn the_five_files_are_written_as_a_set() {
     assert_eq!(
         names,
         [
+            "r.fence.waypoints",
             "r.geojson",
             "r.kml",
             "r.plan",
+            "r.rally.waypoints",
             "r.route.json",
             "r.waypoints"
         ]
@@ -92,7 +94,7 @@ fn the_five_files_are_written_as_a_set() {
     std::fs::write(&blocker, b"x").unwrap();
     assert!(write_mission_files(&planned, &blocker.join("sub"), "r").is_err());
     assert!(write_mission_files(&planned, dir.path(), "a/b").is_err());
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 6);
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 8);
 }
 
 #[test]

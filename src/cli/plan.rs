@@ -138,9 +138,11 @@ fn fence_summary(m: &crate::mission::Mission, req: &MissionRequest) -> CliResult
         )?;
     }
     outln!(
-        "  rally points     {} ({:.1} km apart and at the goal, altitudes above home)",
+        "  rally points     {} along the route and at the goal (every {:.1} km, or wider \
+         to stay within PX4's {}), altitudes above home",
         m.rally.len(),
-        req.rally_spacing_m / 1000.0
+        req.rally_spacing_m / 1000.0,
+        crate::mission::fence_plan::MAX_RALLY_POINTS
     )?;
     Ok(())
 }
