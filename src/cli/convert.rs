@@ -58,6 +58,21 @@ pub fn run(a: ConvertArgs) -> CliResult {
         formats::set_firmware(&mut mission, f);
     }
     formats::write_mission(&a.output, &mission).map_err(super::write_failure)?;
+    // Only a .plan has a place for the fence and rally points; say so rather than drop
+    // them without a word.
+    let to_plan = a
+        .output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("plan"));
+    if !to_plan && !(mission.fence.is_empty() && mission.rally.is_empty()) {
+        errln!(
+            "note: {} does not carry the fence ({} items) or the rally points ({}): keep the \
+             .plan, or use the NAME.fence.waypoints and NAME.rally.waypoints `plan` writes",
+            a.output.display(),
+            mission.fence.to_items().len(),
+            mission.rally.len()
+        );
+    }
     errln!(
         "{}: {} items, home {}",
         a.output.display(),

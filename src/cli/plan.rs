@@ -1,7 +1,8 @@
 //! `mavplan plan`: the main job. Spec and flags become a request
 //! ([`super::spec::job`]), the library plans and checks it
 //! ([`crate::pipeline::plan_mission`]), and this prints the result. NAME.plan,
-//! NAME.waypoints, NAME.geojson, NAME.kml and NAME.route.json (and the pictures NAME.map.png,
+//! NAME.waypoints, NAME.geojson, NAME.kml, NAME.route.json, NAME.fence.waypoints and
+//! NAME.rally.waypoints (and the pictures NAME.map.png,
 //! NAME.profile.png, NAME.convergence.png) are written only when the
 //! mission passes the terrain check (or with --force, loudly).
 

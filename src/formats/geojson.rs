@@ -502,6 +502,45 @@ mod tests {
     use serde_json::json;
 
     #[test]
+    fn no_fly_polygons_are_outer_rings_lat_lon_without_the_closing_vertex() {
+        // RFC 7946: positions are [lon, lat]; a ring's last position repeats the first.
+        let text = json!({"type": "FeatureCollection", "features": [
+            {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [
+                [[-121.8, 46.9], [-121.7, 46.9], [-121.7, 47.0], [-121.8, 46.9]],
+                [[-121.76, 46.92], [-121.74, 46.92], [-121.74, 46.94], [-121.76, 46.92]]
+            ]}},
+            {"type": "Feature", "properties": {}, "geometry": {"type": "MultiPolygon", "coordinates": [
+                [[[10.0, 1.0], [11.0, 1.0], [11.0, 2.0], [10.0, 2.0], [10.0, 1.0]]]
+            ]}}
+        ]})
+        .to_string();
+        let zones = read_no_fly(&text).unwrap();
+        assert_eq!(zones.len(), 2, "the hole is not a zone of its own");
+        assert_eq!(zones[0].len(), 3);
+        assert_eq!((zones[0][1].lat_deg, zones[0][1].lon_deg), (46.9, -121.7));
+        assert_eq!(zones[1].len(), 4);
+        let bad = json!({"type": "Feature", "geometry": {"type": "LineString",
+            "coordinates": [[0.0, 0.0], [1.0, 1.0]]}})
+        .to_string();
+        assert_eq!(read_no_fly(&bad).unwrap_err().place, "(top level).geometry");
+        let bad =
+            json!({"type": "Polygon", "coordinates": [[[0.0, 0.0], [1.0, 95.0], [1.0, 0.0]]]})
+                .to_string();
+        assert_eq!(
+            read_no_fly(&bad).unwrap_err().place,
+            "(top level).coordinates[0][1]"
+        );
+        let bad = json!({"type": "Polygon", "coordinates": [[[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]]]})
+            .to_string();
+        assert!(
+            read_no_fly(&bad)
+                .unwrap_err()
+                .message
+                .contains("at least 3")
+        );
+    }
+
+    #[test]
     fn path_is_lon_lat_amsl_and_skips_terrain_items() {
         let v: Value = serde_json::from_str(
             &write_geojson(&crate::formats::test_missions::mixed_frames(), None).unwrap(),

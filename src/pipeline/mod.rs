@@ -4,8 +4,9 @@
 //! ```text
 //! Terrain ──plan_route_on──> RouteLocal + Route (WGS84)
 //!         ──mission_from_curve──> waypoints -> Mission -> .plan text -> read back -> check
+//!         ──fence::plan_fence / rally_points──> the fence and rally points, checked too
 //! plan_mission = both; an unsafe mission comes back inside MissionError::Unsafe
-//! write_mission_files: the five files, all or none
+//! write_mission_files: the seven files, all or none
 //! ```
 //!
 //! The CLI (`mavplan plan`, `mavplan route`), the tests and the benchmarks all plan
@@ -554,7 +555,19 @@ pub fn mission_from_curve(
     mission.fence = fence::plan_fence(t, r, &flown_m)?;
     let loiter_m = ctx.settings.rtl_loiter_radius_m.max(a.turn_radius_m);
     let route = fence::route_of(t, &mission)?;
-    mission.rally = fence::rally_points(t, r, home.alt_amsl_m, &route, loiter_m, &mut check.notes)?;
+    // A mission that ends in RTL gets none: both firmwares' RTL goes to the nearest
+    // rally point (ArduPilot always, PX4 with its default RTL_TYPE 0), so the mission's
+    // own return would stop at one instead of flying the way home the check modelled.
+    mission.rally = if r.end == EndAction::Rtl {
+        check.notes.push(
+            "no rally points: the mission ends in RTL, which would go to the nearest rally \
+             point instead of home"
+                .into(),
+        );
+        Vec::new()
+    } else {
+        fence::rally_points(t, r, home.alt_amsl_m, &route, loiter_m, &mut check.notes)?
+    };
     let reread = formats::plan::read_plan(&formats::plan::write_plan(&mission)?)?;
     let fence_problems = crate::mission::mission_check::fence_rally_problems(
         &reread,
