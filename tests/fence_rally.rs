@@ -120,6 +120,63 @@ fn the_fence_holds_every_flown_point_at_the_margin() {
         hi >= g[1] - 0.05 + want && hi < g[1] + want + 1000.0,
         "{hi}"
     );
+
+    // The check holds the flight to the fence the file carries: a fence that ends
+    // 1 km short of the goal fails it, where the flight crosses it.
+    let mut short = c.mission.clone();
+    short.fence.polygons[0].vertices = [
+        [-300.0, -300.0],
+        [300.0, -300.0],
+        [300.0, 5000.0],
+        [-300.0, 5000.0],
+    ]
+    .iter()
+    .map(|d| {
+        let p = at(&t, s[0] + d[0], s[1] + d[1]);
+        FencePoint::new(p.lat_deg, p.lon_deg)
+    })
+    .collect();
+    let a = Aircraft::defaults(VehicleKind::Multirotor);
+    let limits = check_limits(&t, &r);
+    let bad = check_mission(&short, &t.grid, &t.frame, &limits, &a, 0.0).unwrap();
+    let outside: Vec<_> = bad
+        .problems
+        .iter()
+        .filter(|p| p.kind == ProblemKind::OutsideFence)
+        .collect();
+    assert_eq!(outside.len(), 1, "{:?}", bad.problems);
+    let y = t.frame.to_local(outside[0].at.unwrap()).unwrap().1;
+    assert!((y - (s[1] + 5000.0)).abs() < 20.0, "{y}: where it leaves");
+}
+
+#[test]
+fn plan_refuses_a_no_fly_file_that_is_not_polygons() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("zones.geojson");
+    std::fs::write(&f, r#"{"type": "Point", "coordinates": [-121.8, 46.9]}"#).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mavplan"))
+        .arg("plan")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/missions/rainier.toml"
+        ))
+        .arg("--no-fly")
+        .arg(&f)
+        .arg("--out-dir")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(3), "bad input");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("Polygon or MultiPolygon") && err.contains("zones.geojson"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        1,
+        "no file written"
+    );
 }
 
 #[test]
