@@ -64,7 +64,8 @@ pub fn run(a: ConvertArgs) -> CliResult {
         .output
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("plan"));
-    if !to_plan && !(mission.fence.is_empty() && mission.rally.is_empty()) {
+    let carries = !(mission.fence.is_empty() && mission.rally.is_empty());
+    if carries && !to_plan {
         errln!(
             "note: {} does not carry the fence ({} items) or the rally points ({}): keep the \
              .plan, or use the NAME.fence.waypoints and NAME.rally.waypoints `plan` writes",
