@@ -263,6 +263,7 @@ fn fast_timing() -> Timing {
         step_timeout: Duration::from_millis(300),
         max_silent_retries: 3,
         max_step_attempts: 6,
+        ..Timing::default()
     }
 }
 

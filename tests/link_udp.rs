@@ -43,6 +43,7 @@ fn fast_timing() -> Timing {
         step_timeout: Duration::from_millis(100),
         max_silent_retries: 30,
         max_step_attempts: 80,
+        ..Timing::default()
     }
 }
 

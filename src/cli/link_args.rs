@@ -8,8 +8,28 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::error::{CliResult, Exit, Failure};
-use crate::link::{Link, LinkAddress, LinkError, LinkOptions, SigningKey, Timing};
+use crate::link::{
+    Link, LinkAddress, LinkError, LinkOptions, MissionList, Progress, SigningKey, Timing,
+};
 use crate::mission::Firmware;
+
+/// `--only`: one of the vehicle's three lists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ListChoice {
+    Mission,
+    Fence,
+    Rally,
+}
+
+impl From<ListChoice> for MissionList {
+    fn from(c: ListChoice) -> Self {
+        match c {
+            ListChoice::Mission => MissionList::Mission,
+            ListChoice::Fence => MissionList::Fence,
+            ListChoice::Rally => MissionList::Rally,
+        }
+    }
+}
 
 /// `--firmware`: tell PX4 from ArduPilot by the heartbeat, or say which it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -40,7 +60,8 @@ pub struct LinkArgs {
     /// `signing setup`). Unsigned answers are then ignored.
     #[arg(long, value_name = "HEX|PASSPHRASE")]
     pub signing_key: Option<String>,
-    /// Per-step protocol timeout in milliseconds (QGC/MAVSDK use 1500).
+    /// Step timeout in milliseconds before a round trip is measured (QGC/MAVSDK use
+    /// 1500); from then on it follows the measured round trip.
     #[arg(
         long = "step-timeout-ms",
         value_name = "MS",
@@ -124,29 +145,63 @@ pub async fn connect(opts: &LinkOptions, quiet: bool) -> CliResult<Link> {
     Ok(link)
 }
 
-/// An item progress bar on a terminal; nothing otherwise.
-pub fn progress_bar(what: &str) -> Option<ProgressBar> {
-    if !std::io::stderr().is_terminal() {
+/// An item progress bar on a terminal; nothing otherwise (or with `quiet`).
+pub fn progress_bar(what: &str, quiet: bool) -> Option<ProgressBar> {
+    if quiet || !std::io::stderr().is_terminal() {
         return None;
     }
     let pb = ProgressBar::new(0);
     pb.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} items")
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} items{msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    pb.set_message(what.to_string());
+    pb.set_prefix(what.to_string());
     Some(pb)
 }
 
-/// The progress callback for a bar (or a no-op).
-pub fn on_progress(pb: &Option<ProgressBar>) -> impl FnMut(usize, usize) + '_ {
-    move |done, total| {
+/// The progress callback for a bar (or a no-op): the list, items done / total and
+/// the resends so far.
+pub fn on_progress<'a>(pb: &'a Option<ProgressBar>, what: &'a str) -> impl FnMut(Progress) + 'a {
+    move |p: Progress| {
         if let Some(pb) = pb {
-            pb.set_length(total as u64);
-            pb.set_position(done as u64);
+            pb.set_prefix(format!("{what} {}", p.list));
+            pb.set_length(p.total as u64);
+            pb.set_position(p.done as u64);
+            if p.retries > 0 {
+                pb.set_message(format!(", {} retries", p.retries));
+            } else {
+                pb.set_message("");
+            }
         }
     }
+}
+
+/// A transfer's statistics as JSON (time, retries, measured round trip).
+pub fn stats_json(s: &crate::link::TransferStats) -> serde_json::Value {
+    serde_json::json!({
+        "elapsed_ms": (s.elapsed_ms * 10.0).round() / 10.0,
+        "retries": s.retries,
+        "rtt_ms": s.rtt_ms.map(|r| (r * 100.0).round() / 100.0),
+        "step_timeout_ms": (s.step_timeout_ms * 10.0).round() / 10.0,
+    })
+}
+
+/// Whether a failure of `list` means the vehicle has no such list (it answered
+/// MAV_MISSION_UNSUPPORTED): fence and rally are then skipped unless asked for.
+pub fn unsupported_list(e: &LinkError) -> bool {
+    use crate::link::ProtocolError;
+    use mavlink::dialects::ardupilotmega::MavMissionResult;
+    matches!(
+        e,
+        LinkError::List {
+            source: ProtocolError::Refused {
+                result: MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                ..
+            },
+            ..
+        }
+    )
 }
 
 /// After an operation: say so if other vehicles share the link.

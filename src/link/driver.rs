@@ -18,10 +18,13 @@ use tokio::task::JoinHandle;
 use super::address::LinkAddress;
 use super::endpoint::{DiscoveryError, Endpoint, EndpointConfig, EndpointError, EndpointEvent};
 pub use super::endpoint::{GCS, Vehicle};
-use super::protocol::{Event, Operation, Outcome, ProtocolError, Timing};
+use super::protocol::{
+    Event, MissionList, Operation, Outcome, ProtocolError, Timing, TransferStats,
+};
 use super::signing::SigningKey;
 use super::verify::{self, VerifyReport};
 use super::wire::Peer;
+use crate::mission::fence::{FenceItemsError, Geofence, RallyPoint};
 use crate::mission::{Firmware, Mission, MissionItem};
 
 /// A MAVLink connection carrying the ardupilotmega dialect.
@@ -102,8 +105,30 @@ pub enum LinkError {
     Closed { address: String },
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
+    /// A transfer of the fence or rally list failed (the mission's errors stay as
+    /// they are, so existing messages do not change).
+    #[error("{list}: {source}")]
+    List {
+        list: MissionList,
+        #[source]
+        source: ProtocolError,
+    },
+    #[error("the vehicle's fence list is not a fence: {0}")]
+    BadFence(#[from] FenceItemsError),
+    #[error("the vehicle's rally list holds item {seq} with MAV_CMD {command}, not a rally point")]
+    BadRally { seq: usize, command: u16 },
     #[error(transparent)]
     Endpoint(#[from] EndpointError),
+}
+
+impl LinkError {
+    /// The protocol error under this one, whichever list it came from.
+    pub fn protocol(&self) -> Option<&ProtocolError> {
+        match self {
+            LinkError::Protocol(e) | LinkError::List { source: e, .. } => Some(e),
+            _ => None,
+        }
+    }
 }
 
 impl LinkError {
@@ -220,20 +245,62 @@ pub async fn send_as(conn: &Connection, me: Peer, msg: &MavMessage) {
     let _ = conn.send(&header, msg).await;
 }
 
-/// What an upload did: the items sent, what the vehicle read back, and the comparison.
+/// Where a transfer is, for a progress display.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Progress {
+    pub list: MissionList,
+    pub done: usize,
+    pub total: usize,
+    /// Messages sent again so far because an answer was overdue.
+    pub retries: u32,
+}
+
+/// One list uploaded and read back: the items sent, what the vehicle read back, the
+/// comparison, and how each transfer went.
 #[derive(Debug, Clone)]
-pub struct UploadReport {
-    pub vehicle: Vehicle,
+pub struct ListReport {
+    pub list: MissionList,
     /// The items as sent (vehicle numbering).
     pub sent: Vec<MissionItem>,
     pub read_back: Vec<MissionItem>,
     pub verify: VerifyReport,
+    pub upload: TransferStats,
+    pub download: TransferStats,
+}
+
+/// What an upload did, list by list (the mission first).
+#[derive(Debug, Clone)]
+pub struct UploadReport {
+    pub vehicle: Vehicle,
+    pub lists: Vec<ListReport>,
+}
+
+impl UploadReport {
+    /// Every list read back as sent (modulo the firmware's known normalizations).
+    pub fn verified(&self) -> bool {
+        self.lists.iter().all(|l| l.verify.verified())
+    }
+
+    pub fn list(&self, list: MissionList) -> Option<&ListReport> {
+        self.lists.iter().find(|l| l.list == list)
+    }
+}
+
+/// The items `mission` puts in `list`, numbered as `vehicle` numbers them.
+pub fn list_items(vehicle: &Vehicle, mission: &Mission, list: MissionList) -> Vec<MissionItem> {
+    match list {
+        MissionList::Mission => vehicle.wire_items(mission),
+        MissionList::Fence => mission.fence.to_items(),
+        MissionList::Rally => mission.rally.iter().map(RallyPoint::to_item).collect(),
+    }
 }
 
 /// What [`Link`] asks of the driver task.
 enum Command {
-    /// Run `op`; its progress and end go to `events`. Dropping the receiver cancels.
+    /// Run `op` on `list`; its progress and end go to `events`. Dropping the receiver
+    /// cancels.
     Start {
+        list: MissionList,
         op: Operation,
         events: mpsc::UnboundedSender<Result<Event, EndpointError>>,
     },
@@ -301,64 +368,154 @@ impl Link {
         }
     }
 
-    /// Run one operation to its end. `progress(done, total)` is called as items move.
-    /// Upload items must be in the vehicle's numbering ([`Vehicle::wire_items`]).
+    /// Run one operation on the mission list to its end. `progress(done, total)` is
+    /// called as items move. Upload items must be in the vehicle's numbering
+    /// ([`Vehicle::wire_items`]).
     pub async fn run(
         &mut self,
         op: Operation,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Outcome, LinkError> {
+        self.run_list(MissionList::Mission, op, &mut |p| progress(p.done, p.total))
+            .await
+            .map(|(o, _)| o)
+    }
+
+    /// Run one operation on `list` to its end, with how it went.
+    pub async fn run_list(
+        &mut self,
+        list: MissionList,
+        op: Operation,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<(Outcome, TransferStats), LinkError> {
         let (events, mut rx) = mpsc::unbounded_channel();
         self.commands
-            .send(Command::Start { op, events })
+            .send(Command::Start { list, op, events })
             .map_err(|_| self.closed())?;
+        let mut stats = None;
         while let Some(e) = rx.recv().await {
             match e? {
-                Event::Progress { done, total } => progress(done, total),
-                Event::Finished(r) => return r.map_err(LinkError::from),
+                Event::Progress {
+                    done,
+                    total,
+                    retries,
+                } => progress(Progress {
+                    list,
+                    done,
+                    total,
+                    retries,
+                }),
+                Event::Stats(s) => stats = Some(s),
+                Event::Finished(r) => {
+                    let stats = stats.unwrap_or(TransferStats {
+                        list,
+                        retries: 0,
+                        rtt_ms: None,
+                        step_timeout_ms: 0.0,
+                        elapsed_ms: 0.0,
+                    });
+                    return match r {
+                        Ok(o) => Ok((o, stats)),
+                        Err(e) if list == MissionList::Mission => Err(LinkError::Protocol(e)),
+                        Err(source) => Err(LinkError::List { list, source }),
+                    };
+                }
             }
         }
         Err(self.closed())
     }
 
-    /// Upload `mission` in the vehicle's numbering (DO_JUMP targets renumbered for
-    /// its firmware, ArduPilot's home at seq 0), then download it again and compare.
-    /// A refused or failed upload is an error; a read-back that differs is a report
-    /// with differences.
+    /// Upload `items` (vehicle numbering) to `list`, then download it again and
+    /// compare. A refused or failed transfer is an error; a read-back that differs is
+    /// a report with differences.
+    pub async fn upload_list(
+        &mut self,
+        list: MissionList,
+        items: Vec<MissionItem>,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<ListReport, LinkError> {
+        let (_, upload) = self
+            .run_list(list, Operation::Upload(items.clone()), progress)
+            .await?;
+        let (outcome, download) = self.run_list(list, Operation::Download, progress).await?;
+        let read_back = match outcome {
+            Outcome::Downloaded(items) => items,
+            _ => Vec::new(),
+        };
+        let verify = verify::compare_list(
+            list,
+            self.vehicle.firmware,
+            self.vehicle.vehicle_type,
+            &items,
+            &read_back,
+        );
+        Ok(ListReport {
+            list,
+            sent: items,
+            read_back,
+            verify,
+            upload,
+            download,
+        })
+    }
+
+    /// Upload `mission`'s mission list in the vehicle's numbering (DO_JUMP targets
+    /// renumbered for its firmware, ArduPilot's home at seq 0), then download it again
+    /// and compare. A refused or failed upload is an error; a read-back that differs
+    /// is a report with differences.
     pub async fn upload(
         &mut self,
         mission: &Mission,
         progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<ListReport, LinkError> {
+        let items = self.vehicle.wire_items(mission);
+        self.upload_list(MissionList::Mission, items, &mut |p| {
+            progress(p.done, p.total)
+        })
+        .await
+    }
+
+    /// Upload each of `lists` from `mission` (the mission list numbered as for
+    /// [`Link::upload`]), each read back and compared before the next starts.
+    pub async fn upload_lists(
+        &mut self,
+        mission: &Mission,
+        lists: &[MissionList],
+        progress: &mut dyn FnMut(Progress),
     ) -> Result<UploadReport, LinkError> {
-        let sent = self.vehicle.wire_items(mission);
-        self.run(Operation::Upload(sent.clone()), progress).await?;
-        let read_back = match self.run(Operation::Download, &mut |_, _| {}).await? {
-            Outcome::Downloaded(items) => items,
-            _ => Vec::new(),
-        };
-        let verify = verify::compare(
-            self.vehicle.firmware,
-            self.vehicle.vehicle_type,
-            &sent,
-            &read_back,
-        );
+        let mut out = Vec::new();
+        for &list in lists {
+            let items = list_items(&self.vehicle, mission, list);
+            out.push(self.upload_list(list, items, progress).await?);
+        }
         Ok(UploadReport {
             vehicle: self.vehicle,
-            sent,
-            read_back,
-            verify,
+            lists: out,
         })
     }
 
-    /// Download the mission, with ArduPilot's home split off into `Mission::home`.
+    /// Download one list's items as the vehicle numbers them.
+    pub async fn download_list(
+        &mut self,
+        list: MissionList,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<(Vec<MissionItem>, TransferStats), LinkError> {
+        let (outcome, stats) = self.run_list(list, Operation::Download, progress).await?;
+        let items = match outcome {
+            Outcome::Downloaded(items) => items,
+            _ => Vec::new(),
+        };
+        Ok((items, stats))
+    }
+
+    /// Download the mission (ArduPilot's home split off into `Mission::home`).
     pub async fn download(
         &mut self,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Mission, LinkError> {
-        let items = match self.run(Operation::Download, progress).await? {
-            Outcome::Downloaded(items) => items,
-            _ => Vec::new(),
-        };
+        let (items, _) = self
+            .download_list(MissionList::Mission, &mut |p| progress(p.done, p.total))
+            .await?;
         Ok(Mission::from_wire_items(
             self.vehicle.firmware,
             self.vehicle.vehicle_type,
@@ -368,8 +525,50 @@ impl Link {
 
     /// Remove every mission item from the vehicle.
     pub async fn clear(&mut self) -> Result<(), LinkError> {
-        self.run(Operation::Clear, &mut |_, _| {}).await.map(|_| ())
+        self.clear_list(MissionList::Mission).await
     }
+
+    /// Empty one list on the vehicle (MISSION_CLEAR_ALL with its mission_type).
+    pub async fn clear_list(&mut self, list: MissionList) -> Result<(), LinkError> {
+        self.run_list(list, Operation::Clear, &mut |_| {})
+            .await
+            .map(|_| ())
+    }
+}
+
+/// Put a downloaded fence or rally list into `mission`.
+pub fn fill_list(
+    mission: &mut Mission,
+    list: MissionList,
+    items: &[MissionItem],
+) -> Result<(), LinkError> {
+    match list {
+        MissionList::Mission => {
+            let (fence, rally) = (mission.fence.clone(), mission.rally.clone());
+            let m = mission.clone();
+            *mission = Mission::from_wire_items(m.firmware, m.vehicle_type, items);
+            mission.fence = fence;
+            mission.rally = rally;
+        }
+        MissionList::Fence => {
+            let max_alt = mission.fence.max_alt_amsl_m;
+            mission.fence = Geofence::from_items(items)?;
+            mission.fence.max_alt_amsl_m = max_alt;
+        }
+        MissionList::Rally => {
+            mission.rally = items
+                .iter()
+                .enumerate()
+                .map(|(seq, it)| {
+                    RallyPoint::from_item(it).ok_or(LinkError::BadRally {
+                        seq,
+                        command: it.command,
+                    })
+                })
+                .collect::<Result<_, _>>()?;
+        }
+    }
+    Ok(())
 }
 
 fn now() -> std::time::Instant {
@@ -413,14 +612,14 @@ async fn drive(
                 None => break,
             },
             c = commands.recv() => match c {
-                Some(Command::Start { op, events }) => {
+                Some(Command::Start { list, op, events }) => {
                     // `Link` runs one operation at a time (`&mut self`), so a transfer
                     // still running belongs to a future that was dropped.
                     ep.cancel();
                     while let Some(e) = ep.poll_event() {
                         route(e, &mut found, &mut current, &others, &ep);
                     }
-                    match ep.start(op, now()) {
+                    match ep.start_list(list, op, now()) {
                         Ok(()) => current = Some(events),
                         Err(e) => { let _ = events.send(Err(e)); }
                     }
@@ -463,9 +662,22 @@ fn route(
         EndpointEvent::OtherVehicle(_) => {
             others.send_replace(ep.other_vehicles());
         }
-        EndpointEvent::Progress { done, total } => {
+        EndpointEvent::Progress {
+            done,
+            total,
+            retries,
+        } => {
             if let Some(tx) = current {
-                let _ = tx.send(Ok(Event::Progress { done, total }));
+                let _ = tx.send(Ok(Event::Progress {
+                    done,
+                    total,
+                    retries,
+                }));
+            }
+        }
+        EndpointEvent::Stats(s) => {
+            if let Some(tx) = current {
+                let _ = tx.send(Ok(Event::Stats(s)));
             }
         }
         EndpointEvent::Finished(r) => {

@@ -34,7 +34,9 @@ use mavlink::dialects::ardupilotmega::{
 use num_traits::ToPrimitive;
 
 use super::Machine;
-use super::protocol::{Event, Operation, Outcome, ProtocolError, Timing, Transfer};
+use super::protocol::{
+    Event, MissionList, Operation, Outcome, ProtocolError, Timing, Transfer, TransferStats,
+};
 use super::wire::Peer;
 use crate::mission::{Firmware, Mission, MissionItem};
 
@@ -143,8 +145,14 @@ pub enum EndpointEvent {
     DiscoveryFailed(DiscoveryError),
     /// Once per system: a vehicle other than ours was heard after discovery.
     OtherVehicle(u8),
-    /// The running transfer moved `done` of `total` items.
-    Progress { done: usize, total: usize },
+    /// The running transfer moved `done` of `total` items, after `retries` resends.
+    Progress {
+        done: usize,
+        total: usize,
+        retries: u32,
+    },
+    /// How the running transfer went; comes just before `Finished`.
+    Stats(TransferStats),
     /// The running transfer is over; another may start.
     Finished(Result<Outcome, ProtocolError>),
 }
@@ -225,11 +233,21 @@ impl Endpoint {
     /// Start `op` against the chosen vehicle. Upload items must already be in the
     /// vehicle's numbering; [`Endpoint::upload`] does that from a mission.
     pub fn start(&mut self, op: Operation, now: Instant) -> Result<(), EndpointError> {
+        self.start_list(MissionList::Mission, op, now)
+    }
+
+    /// Start `op` on one of the vehicle's lists (mission, fence or rally).
+    pub fn start_list(
+        &mut self,
+        list: MissionList,
+        op: Operation,
+        now: Instant,
+    ) -> Result<(), EndpointError> {
         let vehicle = self.vehicle().ok_or(EndpointError::NotConnected)?;
         if self.transfer.is_some() {
             return Err(EndpointError::Busy);
         }
-        let t = Transfer::new(op, self.cfg.me, vehicle.peer, self.cfg.timing, now);
+        let t = Transfer::of_list(list, op, self.cfg.me, vehicle.peer, self.cfg.timing, now);
         self.transfer = Some(t);
         self.drain_transfer();
         Ok(())
@@ -419,7 +437,16 @@ impl Endpoint {
         let mut finished = false;
         while let Some(e) = t.poll_event() {
             self.events.push_back(match e {
-                Event::Progress { done, total } => EndpointEvent::Progress { done, total },
+                Event::Progress {
+                    done,
+                    total,
+                    retries,
+                } => EndpointEvent::Progress {
+                    done,
+                    total,
+                    retries,
+                },
+                Event::Stats(s) => EndpointEvent::Stats(s),
                 Event::Finished(r) => {
                     finished = true;
                     EndpointEvent::Finished(r)

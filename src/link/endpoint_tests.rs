@@ -416,6 +416,10 @@ fn cancel_mid_upload(firmware: Firmware) -> (Vec<MissionItem>, Vec<MissionItem>)
     n.ground.cancel();
     assert!(matches!(
         n.ground.poll_event(),
+        Some(EndpointEvent::Stats(_))
+    ));
+    assert!(matches!(
+        n.ground.poll_event(),
         Some(EndpointEvent::Finished(Err(ProtocolError::Cancelled {
             during: Step::UploadItem(_)
         })))

@@ -27,8 +27,8 @@
 //!
 //! ```text
 //! let mut link = Link::connect(&LinkOptions::new("tcpout:127.0.0.1:5760".parse()?)).await?;
-//! let report = link.upload(&mission, &mut |done, total| ..).await?;   // upload + read back
-//! if !report.verify.verified() { eprintln!("{}", report.verify.describe()) }
+//! let report = link.upload_lists(&mission, &MissionList::ALL, &mut |p| ..).await?; // upload + read back
+//! if !report.verified() { /* report.lists[i].verify.describe() */ }
 //! ```
 
 use std::time::Instant;
@@ -39,6 +39,7 @@ pub mod address;
 pub mod driver;
 pub mod endpoint;
 pub mod protocol;
+pub mod rto;
 pub mod signing;
 pub mod verify;
 pub mod wire;
@@ -49,11 +50,13 @@ mod endpoint_tests;
 mod tests;
 
 pub use address::{AddressError, LinkAddress};
-pub use driver::{Link, LinkError, LinkOptions, UploadReport};
+pub use driver::{Link, LinkError, LinkOptions, ListReport, Progress, UploadReport};
 pub use endpoint::{
     DiscoveryError, Endpoint, EndpointConfig, EndpointError, EndpointEvent, GCS, Vehicle,
 };
-pub use protocol::{Event, Operation, Outcome, ProtocolError, Timing, Transfer};
+pub use protocol::{
+    Event, MissionList, Operation, Outcome, ProtocolError, Timing, Transfer, TransferStats,
+};
 pub use signing::SigningKey;
 pub use verify::VerifyReport;
 pub use wire::Peer;

@@ -8,15 +8,40 @@
 //! duplicating, reordering channel and get the same result on every run — the design
 //! quinn-proto uses for QUIC.
 //!
-//! Retries: each step waits `step_timeout` (1.5 s, as QGC and MAVSDK do) and then
-//! resends what the vehicle last needed (MISSION_COUNT, the last requested item, the
-//! next MISSION_REQUEST_INT ...). It gives up after `max_silent_retries` (5) timeouts in
-//! a row during which nothing at all was heard from the vehicle — the vehicle stopped
-//! answering. While the vehicle is still heard (heartbeats, other answers) a lossy radio
-//! link is alive, so one step may take up to `max_step_attempts` (25) tries before the
-//! transfer fails as stuck; with 30 % loss each way a step then fails with probability
-//! about 0.51^25, which keeps a 200-item upload-and-verify reliable where a flat 5
-//! retries per item would fail most of the time.
+//! Retries: each step waits one step timeout, set from the round trip measured during
+//! the transfer as TCP sets its retransmission timeout ([`super::rto`]: RFC 6298,
+//! bounded below and above, doubled on each loss), and then resends what the vehicle
+//! last needed (MISSION_COUNT, the item it is waiting for, the next
+//! MISSION_REQUEST_INT ...). So a lost exchange costs a few round trips: milliseconds
+//! on loopback, what the radio needs on a slow link.
+//!
+//! On upload the vehicle paces the transfer and re-requests a missing item only after
+//! about a second (both firmwares). When its next request is overdue, the item it is
+//! waiting for is sent again without being asked: it is item `s` when our copy was
+//! lost, `s + 1` when its request for `s + 1` was, so both go. Both firmwares accept an
+//! item whose seq is the one they expect whether or not it was re-requested
+//! (ArduPilot `MissionItemProtocol::handle_mission_item` checks only
+//! `seq == request_i`; PX4 `handle_mission_item_both` only `seq == _transfer_seq`).
+//! The other copy is harmless: PX4 ignores an unexpected seq silently, ArduPilot
+//! answers it with MISSION_ACK INVALID_SEQUENCE and keeps receiving, so during an
+//! upload that answer is not a refusal (a link that duplicates packets causes it too).
+//! A copy that arrives after the upload completed is answered MAV_MISSION_ERROR by
+//! both (ArduPilot: not receiving; PX4: no transfer, unless it is the last item,
+//! which PX4 ACKs again); once the last item has gone, that answer means the upload
+//! completed and its final ACK was lost or is still on the way, and the transfer ends
+//! as uploaded. Every [`crate::link::Link::upload`] reads the list back
+//! and compares it, so a vehicle that does not hold the list is never reported as
+//! holding it.
+//!
+//! A transfer gives up when nothing at all was heard from the vehicle for
+//! `max_silent_retries + 1` initial step timeouts (the vehicle stopped answering), or
+//! when one step took `max_step_attempts` (25) tries while the vehicle is still heard
+//! (heartbeats, other answers): with 30 % loss each way a step then fails with
+//! probability about 0.51^25, which keeps a 200-item upload-and-verify reliable.
+//!
+//! Mission, fence and rally lists move by the same protocol, told apart by
+//! `mission_type` ([`MissionList`]); neither firmware has a home item in fence or
+//! rally lists.
 
 // The legacy MISSION_REQUEST / MISSION_ITEM are deprecated in MAVLink, but ArduPilot
 // still asks with MISSION_REQUEST, so they must be handled.
@@ -31,15 +56,65 @@ use mavlink::dialects::ardupilotmega::{
     MavMissionType,
 };
 
+use super::rto::RtoEstimator;
 use super::wire::{self, Peer, WireError};
 use crate::mission::MissionItem;
+
+/// Which of the vehicle's three lists a transfer moves (MAV_MISSION_TYPE).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MissionList {
+    Mission,
+    Fence,
+    Rally,
+}
+
+impl MissionList {
+    /// All three, in the order an upload sends them (the mission first).
+    pub const ALL: [MissionList; 3] =
+        [MissionList::Mission, MissionList::Fence, MissionList::Rally];
+
+    pub fn mav_type(self) -> MavMissionType {
+        match self {
+            MissionList::Mission => MavMissionType::MAV_MISSION_TYPE_MISSION,
+            MissionList::Fence => MavMissionType::MAV_MISSION_TYPE_FENCE,
+            MissionList::Rally => MavMissionType::MAV_MISSION_TYPE_RALLY,
+        }
+    }
+
+    /// The list a MAV_MISSION_TYPE names (None for ALL or unknown values).
+    pub fn from_mav_type(t: MavMissionType) -> Option<MissionList> {
+        MissionList::ALL.into_iter().find(|l| l.mav_type() == t)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            MissionList::Mission => "mission",
+            MissionList::Fence => "fence",
+            MissionList::Rally => "rally",
+        }
+    }
+}
+
+impl std::fmt::Display for MissionList {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// Retry policy of a transfer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Timing {
-    /// How long one step waits for the vehicle before resending.
+    /// How long a step waits for the vehicle before the first round trip is measured
+    /// (1.5 s, as QGC and MAVSDK wait), and the unit of the silence limit.
     pub step_timeout: Duration,
-    /// Timeouts in a row with nothing heard from the vehicle before giving up.
+    /// The measured step timeout is never shorter than this (a vehicle's mission
+    /// service answers from its main loop, not at once).
+    pub min_step_timeout: Duration,
+    /// Nor longer than this, however often it is doubled.
+    pub max_step_timeout: Duration,
+    /// Give up when nothing was heard from the vehicle for this many initial step
+    /// timeouts, plus one.
     pub max_silent_retries: u32,
     /// Tries of one step (while the vehicle is still heard) before giving up.
     pub max_step_attempts: u32,
@@ -49,10 +124,34 @@ impl Default for Timing {
     fn default() -> Self {
         Timing {
             step_timeout: Duration::from_millis(1500),
+            min_step_timeout: Duration::from_millis(50),
+            max_step_timeout: Duration::from_secs(6),
             max_silent_retries: 5,
             max_step_attempts: 25,
         }
     }
+}
+
+impl Timing {
+    /// How long the vehicle may stay silent before the transfer gives up.
+    pub fn silence_limit(&self) -> Duration {
+        self.step_timeout
+            .saturating_mul(self.max_silent_retries.saturating_add(1))
+    }
+}
+
+/// How a transfer went, for the operator and `--json`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TransferStats {
+    pub list: MissionList,
+    /// Messages we sent again because an answer was overdue.
+    pub retries: u32,
+    /// The smoothed round trip measured, when one was.
+    pub rtt_ms: Option<f64>,
+    /// The step timeout in force at the end.
+    pub step_timeout_ms: f64,
+    /// From the first message to the end.
+    pub elapsed_ms: f64,
 }
 
 /// What a transfer does.
@@ -183,8 +282,14 @@ fn frame_name(f: u8) -> &'static str {
 /// What a transfer reports to its driver.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
-    /// `done` of `total` items moved so far.
-    Progress { done: usize, total: usize },
+    /// `done` of `total` items moved so far, after `retries` resends.
+    Progress {
+        done: usize,
+        total: usize,
+        retries: u32,
+    },
+    /// How the transfer went; comes just before [`Event::Finished`].
+    Stats(TransferStats),
     /// The transfer is over; no more messages or timeouts follow.
     Finished(Result<Outcome, ProtocolError>),
 }
@@ -196,6 +301,8 @@ enum State {
         frames: Vec<u8>,
         last_requested: Option<u16>,
         highest_requested: Option<u16>,
+        /// The last item has been sent (asked for or not).
+        sent_last: bool,
     },
     List,
     Items {
@@ -211,14 +318,22 @@ enum State {
 pub struct Transfer {
     me: Peer,
     target: Peer,
+    list: MissionList,
     timing: Timing,
     state: State,
     outbox: VecDeque<MavMessage>,
     events: VecDeque<Event>,
     deadline: Option<Instant>,
-    heard_since_send: bool,
-    silent_retries: u32,
+    rto: RtoEstimator,
+    /// When the exchange now awaited was first sent, while it was sent only once
+    /// (Karn's rule: an exchange sent twice gives no round-trip sample).
+    sent_once_at: Option<Instant>,
+    started: Instant,
+    last_heard: Instant,
+    retries: u32,
     step_attempts: u32,
+    /// A download step was answered with an error once already.
+    refused_once: bool,
     /// MAV_MISSION_NO_SPACE answers to MISSION_COUNT so far (a booting ArduPilot
     /// gives these until its storage is ready).
     no_space_refusals: u32,
@@ -228,16 +343,37 @@ impl Transfer {
     /// Start `op` from `me` (our system/component) to `target`; the first message is
     /// queued at once. Items that cannot be encoded fail the transfer immediately.
     pub fn new(op: Operation, me: Peer, target: Peer, timing: Timing, now: Instant) -> Self {
+        Transfer::of_list(MissionList::Mission, op, me, target, timing, now)
+    }
+
+    /// Like [`Transfer::new`] for any of the vehicle's lists.
+    pub fn of_list(
+        list: MissionList,
+        op: Operation,
+        me: Peer,
+        target: Peer,
+        timing: Timing,
+        now: Instant,
+    ) -> Self {
         let mut t = Transfer {
             me,
             target,
+            list,
             timing,
             state: State::Done,
             outbox: VecDeque::new(),
             events: VecDeque::new(),
             deadline: None,
-            heard_since_send: false,
-            silent_retries: 0,
+            rto: RtoEstimator::new(
+                timing.step_timeout,
+                timing.min_step_timeout,
+                timing.max_step_timeout,
+            ),
+            sent_once_at: None,
+            started: now,
+            last_heard: now,
+            retries: 0,
+            refused_once: false,
             step_attempts: 0,
             no_space_refusals: 0,
         };
@@ -254,7 +390,10 @@ impl Transfer {
                 let mut encoded = Vec::with_capacity(items.len());
                 for (i, it) in items.iter().enumerate() {
                     match wire::item_to_int(it, i as u16, target) {
-                        Ok(e) => encoded.push(e),
+                        Ok(mut e) => {
+                            e.mission_type = list.mav_type();
+                            encoded.push(e)
+                        }
                         Err(e) => {
                             t.finish(Err(e.into()));
                             return t;
@@ -266,13 +405,47 @@ impl Transfer {
                     items: encoded,
                     last_requested: None,
                     highest_requested: None,
+                    sent_last: false,
                 };
             }
             Operation::Download => t.state = State::List,
             Operation::Clear => t.state = State::Clear,
         }
         t.send_step(now);
+        t.sent_once_at = Some(now);
         t
+    }
+
+    /// Which list this transfer moves.
+    pub fn list(&self) -> MissionList {
+        self.list
+    }
+
+    /// How the transfer has gone so far (retries, measured round trip).
+    pub fn stats(&self, now: Instant) -> TransferStats {
+        TransferStats {
+            list: self.list,
+            retries: self.retries,
+            rtt_ms: self.rto.srtt().map(|d| d.as_secs_f64() * 1e3),
+            step_timeout_ms: self.rto.timeout().as_secs_f64() * 1e3,
+            elapsed_ms: now.saturating_duration_since(self.started).as_secs_f64() * 1e3,
+        }
+    }
+
+    fn progress(&mut self, done: usize, total: usize) {
+        self.events.push_back(Event::Progress {
+            done,
+            total,
+            retries: self.retries,
+        });
+    }
+
+    /// The awaited exchange was answered: a round-trip sample if it was sent once.
+    fn answered(&mut self, now: Instant) {
+        match self.sent_once_at.take() {
+            Some(at) => self.rto.sample(now.saturating_duration_since(at)),
+            None => self.rto.answered(),
+        }
     }
 
     /// The next message to send, if any.
@@ -314,8 +487,14 @@ impl Transfer {
     }
 
     fn finish(&mut self, r: Result<Outcome, ProtocolError>) {
+        self.finish_at(self.last_heard, r)
+    }
+
+    fn finish_at(&mut self, now: Instant, r: Result<Outcome, ProtocolError>) {
         self.state = State::Done;
         self.deadline = None;
+        let stats = self.stats(now.max(self.last_heard));
+        self.events.push_back(Event::Stats(stats));
         self.events.push_back(Event::Finished(r));
     }
 
@@ -339,7 +518,7 @@ impl Transfer {
     /// Queue the message the current step needs and arm the step timer.
     fn send_step(&mut self, now: Instant) {
         let t = self.target;
-        let mission_type = MavMissionType::MAV_MISSION_TYPE_MISSION;
+        let mission_type = self.list.mav_type();
         let msg = match &self.state {
             State::Upload {
                 items,
@@ -378,14 +557,16 @@ impl Transfer {
     }
 
     fn arm(&mut self, now: Instant) {
-        self.deadline = Some(now + self.timing.step_timeout);
-        self.heard_since_send = false;
+        // Woken at the silence limit too, so giving up does not wait for a long
+        // backed-off timeout.
+        let silence_end = self.last_heard + self.timing.silence_limit();
+        self.deadline = Some((now + self.rto.timeout()).min(silence_end.max(now)));
     }
 
     /// A step moved forward: its retry budget starts again.
     fn progressed(&mut self) {
-        self.silent_retries = 0;
         self.step_attempts = 0;
+        self.refused_once = false;
     }
 
     fn ack(&self, result: MavMissionResult) -> MavMessage {
@@ -393,7 +574,7 @@ impl Transfer {
             target_system: self.target.system,
             target_component: self.target.component,
             mavtype: result,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            mission_type: self.list.mav_type(),
             opaque_id: 0,
         })
     }
@@ -406,19 +587,38 @@ impl Transfer {
         if now < deadline {
             return;
         }
-        if self.heard_since_send {
-            self.silent_retries = 0;
-        } else {
-            self.silent_retries += 1;
-        }
         self.step_attempts += 1;
         let during = self.step();
-        if self.silent_retries > self.timing.max_silent_retries {
-            let attempts = self.step_attempts;
-            self.finish(Err(ProtocolError::NoAnswer { during, attempts }));
-        } else if self.step_attempts >= self.timing.max_step_attempts {
-            let attempts = self.step_attempts;
-            self.finish(Err(ProtocolError::Stuck { during, attempts }));
+        let attempts = self.step_attempts;
+        if now.saturating_duration_since(self.last_heard) >= self.timing.silence_limit() {
+            self.finish_at(now, Err(ProtocolError::NoAnswer { during, attempts }));
+            return;
+        }
+        if self.step_attempts >= self.timing.max_step_attempts {
+            self.finish_at(now, Err(ProtocolError::Stuck { during, attempts }));
+            return;
+        }
+        self.retries += 1;
+        self.rto.backoff();
+        self.sent_once_at = None;
+        if let State::Upload {
+            items,
+            last_requested: Some(s),
+            sent_last,
+            ..
+        } = &mut self.state
+        {
+            // The vehicle's next request is overdue: it waits for item s (ours was
+            // lost) or s + 1 (its request was lost). Send both, in order.
+            let s = *s as usize;
+            self.outbox
+                .push_back(MavMessage::MISSION_ITEM_INT(items[s].clone()));
+            if let Some(next) = items.get(s + 1) {
+                self.outbox
+                    .push_back(MavMessage::MISSION_ITEM_INT(next.clone()));
+            }
+            *sent_last |= s + 2 >= items.len();
+            self.arm(now);
         } else {
             self.send_step(now);
         }
@@ -431,11 +631,10 @@ impl Transfer {
         if from != self.target || self.is_finished() {
             return;
         }
-        self.heard_since_send = true;
+        self.last_heard = self.last_heard.max(now);
+        let list = self.list.mav_type();
         let for_me = |ts: u8, tc: u8, mt: MavMissionType| {
-            (ts == self.me.system || ts == 0)
-                && (tc == self.me.component || tc == 0)
-                && mt == MavMissionType::MAV_MISSION_TYPE_MISSION
+            (ts == self.me.system || ts == 0) && (tc == self.me.component || tc == 0) && mt == list
         };
         match msg {
             MavMessage::MISSION_REQUEST_INT(r)
@@ -477,6 +676,7 @@ impl Transfer {
             items,
             last_requested,
             highest_requested,
+            sent_last,
             ..
         } = &mut self.state
         else {
@@ -492,17 +692,19 @@ impl Transfer {
         if new_high {
             *highest_requested = Some(seq);
         }
+        *sent_last |= seq as usize + 1 == items.len();
         // Always answer, however often and in whatever order the vehicle asks.
         self.outbox
             .push_back(MavMessage::MISSION_ITEM_INT(items[seq as usize].clone()));
-        self.arm(now);
         if new_high {
+            self.answered(now);
             self.progressed();
-            self.events.push_back(Event::Progress {
-                done: seq as usize,
-                total,
-            });
+            self.sent_once_at = Some(now);
+            self.progress(seq as usize, total);
+        } else {
+            self.sent_once_at = None;
         }
+        self.arm(now);
     }
 
     fn on_ack(&mut self, now: Instant, result: MavMissionResult) {
@@ -513,18 +715,33 @@ impl Transfer {
                 frames,
                 last_requested,
                 highest_requested,
+                sent_last,
             } => {
                 let total = items.len();
                 let all_asked =
                     total == 0 || highest_requested.map(|h| h as usize + 1) == Some(total);
-                if accepted {
-                    if all_asked {
-                        self.events
-                            .push_back(Event::Progress { done: total, total });
-                        self.finish(Ok(Outcome::Uploaded { count: total }));
+                // Once the last item has gone and some item went twice, both
+                // firmwares answer a copy that arrives after they completed with
+                // MAV_MISSION_ERROR (no transfer in progress): the upload is done and
+                // its final ACK lost or still on the way. The read-back that follows
+                // every upload ([`crate::link::Link::upload`]) shows what it holds.
+                let repeat_after_done = *sent_last && result == MavMissionResult::MAV_MISSION_ERROR;
+                if accepted || repeat_after_done {
+                    if all_asked || repeat_after_done {
+                        self.answered(now);
+                        self.progress(total, total);
+                        self.finish_at(now, Ok(Outcome::Uploaded { count: total }));
                     }
                     // An ACCEPTED before every item was asked for is stale (from an
                     // earlier transfer): ignore it.
+                    return;
+                }
+                if result == MavMissionResult::MAV_MISSION_INVALID_SEQUENCE
+                    && last_requested.is_some()
+                {
+                    // ArduPilot's answer to a copy it did not expect (ours or one the
+                    // link duplicated); it keeps receiving and asks for the item it
+                    // needs, so this ends nothing.
                     return;
                 }
                 if result == MavMissionResult::MAV_MISSION_NO_SPACE
@@ -546,7 +763,8 @@ impl Transfer {
             }
             State::Clear => {
                 if accepted {
-                    self.finish(Ok(Outcome::Cleared));
+                    self.answered(now);
+                    self.finish_at(now, Ok(Outcome::Cleared));
                 } else {
                     self.finish(Err(ProtocolError::Refused {
                         result,
@@ -556,7 +774,16 @@ impl Transfer {
                 }
             }
             State::List | State::Items { .. } => {
-                // ACCEPTED here is a stale answer to something earlier.
+                // ACCEPTED here is a stale answer to something earlier. So may an
+                // error be: a copy of an upload item that reached the vehicle after
+                // the upload completed is answered MAV_MISSION_ERROR. A real refusal
+                // is given again when asked again, so it counts the second time.
+                if !accepted && !self.refused_once {
+                    self.refused_once = true;
+                    self.send_step(now);
+                    self.sent_once_at = None;
+                    return;
+                }
                 if !accepted {
                     let during = self.step();
                     self.finish(Err(ProtocolError::Refused {
@@ -568,7 +795,6 @@ impl Transfer {
             }
             State::Done => {}
         }
-        let _ = now;
     }
 
     fn on_count(&mut self, now: Instant, count: u16) {
@@ -576,22 +802,21 @@ impl Transfer {
             return;
         }
         self.progressed();
+        self.answered(now);
         if count == 0 {
             let ack = self.ack(MavMissionResult::MAV_MISSION_ACCEPTED);
             self.outbox.push_back(ack);
-            self.events.push_back(Event::Progress { done: 0, total: 0 });
-            self.finish(Ok(Outcome::Downloaded(Vec::new())));
+            self.progress(0, 0);
+            self.finish_at(now, Ok(Outcome::Downloaded(Vec::new())));
             return;
         }
         self.state = State::Items {
             count,
             got: Vec::with_capacity(count as usize),
         };
-        self.events.push_back(Event::Progress {
-            done: 0,
-            total: count as usize,
-        });
+        self.progress(0, count as usize);
         self.send_step(now);
+        self.sent_once_at = Some(now);
     }
 
     fn on_item(&mut self, now: Instant, seq: u16, item: MissionItem) {
@@ -610,13 +835,15 @@ impl Transfer {
             Vec::new()
         };
         self.progressed();
-        self.events.push_back(Event::Progress { done, total });
+        self.answered(now);
+        self.progress(done, total);
         if done == total {
             let ack = self.ack(MavMissionResult::MAV_MISSION_ACCEPTED);
             self.outbox.push_back(ack);
-            self.finish(Ok(Outcome::Downloaded(items)));
+            self.finish_at(now, Ok(Outcome::Downloaded(items)));
         } else {
             self.send_step(now);
+            self.sent_once_at = Some(now);
         }
     }
 }

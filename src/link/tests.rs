@@ -96,8 +96,9 @@ fn upload_and_read_back(fw: Firmware, n: usize, faults: FaultConfig) {
         "{fw:?} {faults:?}"
     );
     restart(&mut net, Operation::Download);
-    let Ok(Outcome::Downloaded(back)) = run(&mut net) else {
-        panic!("download failed {fw:?} {faults:?}");
+    let back = match run(&mut net) {
+        Ok(Outcome::Downloaded(back)) => back,
+        other => panic!("download failed {fw:?} {faults:?}: {other:?}"),
     };
     let r = verify::compare(fw, mav_type::QUADROTOR, &wire, &back);
     assert!(r.verified(), "{fw:?} {faults:?}: {}", r.describe());
@@ -301,7 +302,6 @@ fn every_nack_kind_ends_the_upload_with_a_plain_message() {
     let cases = [
         (MAV_MISSION_DENIED, "vehicle refused: busy or armed?"),
         (MAV_MISSION_UNSUPPORTED_FRAME, "does not support frame 6"),
-        (MAV_MISSION_INVALID_SEQUENCE, "out of sequence"),
         (MAV_MISSION_NO_SPACE, "no space"),
         (MAV_MISSION_ERROR, "mission error"),
         (MAV_MISSION_UNSUPPORTED, "does not support this command"),

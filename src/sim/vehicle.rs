@@ -17,6 +17,25 @@
 //! Both re-request an item that does not arrive and give up on a stalled upload, as
 //! the real ones do, so a lossy link can be recovered from either end, and both stop
 //! an upload when the ground station cancels it (MISSION_ACK OPERATION_CANCELLED).
+//! Both take the item they expect whether or not they asked for it again. An item
+//! with another seq: ArduPilot answers MISSION_ACK INVALID_SEQUENCE and keeps
+//! receiving (`MissionItemProtocol::handle_mission_item`), PX4 ignores it; after an
+//! upload completed, a repeated last item is re-ACKed ACCEPTED by PX4 and answered
+//! MAV_MISSION_ERROR by ArduPilot (it is no longer receiving).
+//!
+//! Fence and rally lists (mission_type FENCE / RALLY) are kept beside the mission,
+//! with no home item, and checked and stored as each firmware does:
+//! * ArduPilot (`MissionItemProtocol_Fence`, `_Rally`): fence items in a global frame,
+//!   param1 finite and a vertex count of at most 255, read back in frame 0 with
+//!   altitude 0, the list written whole when complete; rally points only
+//!   MAV_CMD_NAV_RALLY_POINT in a relative frame (else UNSUPPORTED_FRAME), altitude an
+//!   int16 of whole metres, read back in frame 3.
+//! * PX4 (`mavlink_mission.cpp`): fence and rally items in a global frame, polygons of
+//!   at least 3 vertices (else MAV_MISSION_ERROR), fence items read back absolute
+//!   (GLOBAL_INT) with only param1, rally points with no params; fence or rally
+//!   commands in the mission list are refused with MAV_MISSION_ERROR. Its mission
+//!   items keep only the params PX4 stores for each positional NAV command, yaw
+//!   wrapped to [0, 360), flags as 0/1 (see [`crate::link::verify`]).
 //!
 //! [`SimVehicle`] has the shape of the ground station's machines
 //! ([`crate::link::Machine`]): messages and time in, messages out and the next
@@ -38,7 +57,9 @@ use mavlink::dialects::ardupilotmega::{
 use num_traits::FromPrimitive;
 
 use crate::link::Machine;
+use crate::link::protocol::MissionList;
 use crate::link::wire::{self, Peer};
+use crate::mission::fence::fence_cmd;
 use crate::mission::{Firmware, MissionItem, cmd, frame, mav_type};
 
 /// How the simulated vehicle behaves.
@@ -49,8 +70,12 @@ pub struct VehicleConfig {
     pub vehicle_type: u8,
     /// Our own system and component id.
     pub me: Peer,
-    /// Most items the vehicle can store.
+    /// Most mission items the vehicle can store.
     pub capacity: usize,
+    /// Most fence items.
+    pub fence_capacity: usize,
+    /// Most rally points.
+    pub rally_capacity: usize,
     /// Uploads are refused with MAV_MISSION_NO_SPACE for this long after start
     /// (ArduPilot before its storage is ready).
     pub boot_busy: Duration,
@@ -76,6 +101,10 @@ impl VehicleConfig {
                 component: 1,
             },
             capacity: 700,
+            // The simulator's limits, not claimed to be either firmware's (they
+            // depend on the board's storage and parameters).
+            fence_capacity: 64,
+            rally_capacity: 10,
             boot_busy: Duration::ZERO,
             request_interval: Duration::from_millis(1000),
             give_up_after: Duration::from_secs(8),
@@ -87,6 +116,7 @@ impl VehicleConfig {
 #[derive(Debug)]
 struct Receiving {
     from: Peer,
+    list: MissionList,
     count: u16,
     next: u16,
     /// PX4: the items of this upload, committed on completion.
@@ -100,11 +130,12 @@ struct Receiving {
 pub struct SimVehicle {
     cfg: VehicleConfig,
     started: Instant,
-    stored: Vec<MissionItem>,
+    /// Mission, fence and rally, in [`MissionList::ALL`] order.
+    stored: [Vec<MissionItem>; 3],
     rx: Option<Receiving>,
-    /// The last completed upload (who, how many), to re-ACK a repeated last item when
-    /// our first ACK was lost.
-    completed: Option<(Peer, u16)>,
+    /// The last completed upload (who, how many, which list), to answer a repeated
+    /// last item when our final ACK was lost.
+    completed: Option<(Peer, u16, MissionList)>,
     /// PX4 asks with the request type it last got (INT or legacy).
     int_mode: bool,
     next_heartbeat: Instant,
@@ -116,7 +147,7 @@ impl SimVehicle {
         SimVehicle {
             cfg,
             started: now,
-            stored: Vec::new(),
+            stored: Default::default(),
             rx: None,
             completed: None,
             int_mode: true,
@@ -131,12 +162,22 @@ impl SimVehicle {
 
     /// The mission as the vehicle holds it (wire numbering: ArduPilot's home at 0).
     pub fn items(&self) -> &[MissionItem] {
-        &self.stored
+        &self.stored[0]
+    }
+
+    /// One of the three lists as the vehicle holds it.
+    pub fn list_items(&self, list: MissionList) -> &[MissionItem] {
+        &self.stored[index(list)]
     }
 
     /// Replace the stored mission (for tests: "an old mission was on the vehicle").
     pub fn set_items(&mut self, items: Vec<MissionItem>) {
-        self.stored = items.iter().map(|i| self.normalize(i)).collect();
+        self.set_list(MissionList::Mission, items)
+    }
+
+    /// Replace one stored list.
+    pub fn set_list(&mut self, list: MissionList, items: Vec<MissionItem>) {
+        self.stored[index(list)] = items.iter().map(|i| self.normalize(list, i)).collect();
     }
 
     /// Whether an upload is in progress.
@@ -200,24 +241,28 @@ impl SimVehicle {
             return Vec::new();
         };
         if now >= r.last_progress_at + self.cfg.give_up_after {
-            let to = r.from;
+            let (to, list) = (r.from, r.list);
             self.rx = None;
-            return vec![ack(to, MavMissionResult::MAV_MISSION_OPERATION_CANCELLED)];
+            return vec![ack(
+                to,
+                MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                list,
+            )];
         }
         if now >= r.last_request_at + self.cfg.request_interval {
             r.last_request_at = now;
-            let (to, seq) = (r.from, r.next);
-            return vec![self.request(to, seq)];
+            let (to, seq, list) = (r.from, r.next, r.list);
+            return vec![self.request(to, seq, list)];
         }
         Vec::new()
     }
 
-    fn request(&self, to: Peer, seq: u16) -> MavMessage {
+    fn request(&self, to: Peer, seq: u16, list: MissionList) -> MavMessage {
         let legacy = match self.cfg.firmware {
             Firmware::ArduPilot => true,
             Firmware::Px4 => !self.int_mode,
         };
-        let mission_type = MavMissionType::MAV_MISSION_TYPE_MISSION;
+        let mission_type = list.mav_type();
         if legacy {
             MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA {
                 seq,
@@ -240,61 +285,104 @@ impl SimVehicle {
         let me = self.cfg.me;
         let for_me =
             |ts: u8, tc: u8| (ts == me.system || ts == 0) && (tc == me.component || tc == 0);
-        let mission = MavMissionType::MAV_MISSION_TYPE_MISSION;
+        let list_of = MissionList::from_mav_type;
         match msg {
             MavMessage::MISSION_COUNT(c) if for_me(c.target_system, c.target_component) => {
-                if c.mission_type != mission {
-                    return vec![ack(from, MavMissionResult::MAV_MISSION_UNSUPPORTED)];
-                }
-                self.on_count(now, from, c.count)
+                let Some(list) = list_of(c.mission_type) else {
+                    return vec![ack_raw(
+                        from,
+                        MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                        c.mission_type,
+                    )];
+                };
+                self.on_count(now, from, c.count, list)
             }
             MavMessage::MISSION_ITEM_INT(i) if for_me(i.target_system, i.target_component) => {
-                if i.mission_type != mission {
+                let Some(list) = list_of(i.mission_type) else {
                     return Vec::new();
-                }
+                };
                 self.int_mode = true;
-                self.on_item(now, from, i.seq, wire::item_from_int(i))
+                self.on_item(now, from, i.seq, wire::item_from_int(i), list)
             }
             MavMessage::MISSION_ITEM(i) if for_me(i.target_system, i.target_component) => {
-                if i.mission_type != mission {
+                let Some(list) = list_of(i.mission_type) else {
                     return Vec::new();
-                }
+                };
                 self.int_mode = false;
-                self.on_item(now, from, i.seq, wire::item_from_float(i))
+                self.on_item(now, from, i.seq, wire::item_from_float(i), list)
             }
             MavMessage::MISSION_REQUEST_LIST(r) if for_me(r.target_system, r.target_component) => {
-                if r.mission_type != mission {
-                    return vec![count(from, 0, r.mission_type)];
-                }
-                vec![count(from, self.stored.len() as u16, mission)]
+                let Some(list) = list_of(r.mission_type) else {
+                    return vec![ack_raw(
+                        from,
+                        MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                        r.mission_type,
+                    )];
+                };
+                vec![count(
+                    from,
+                    self.stored[index(list)].len() as u16,
+                    r.mission_type,
+                )]
             }
             MavMessage::MISSION_REQUEST_INT(r) if for_me(r.target_system, r.target_component) => {
                 self.int_mode = true;
-                match self.stored.get(r.seq as usize) {
-                    Some(it) if r.mission_type == mission => wire::item_to_int(it, r.seq, from)
-                        .map(|m| vec![MavMessage::MISSION_ITEM_INT(m)])
+                let Some(list) = list_of(r.mission_type) else {
+                    return Vec::new();
+                };
+                match self.stored[index(list)].get(r.seq as usize) {
+                    Some(it) => wire::item_to_int(it, r.seq, from)
+                        .map(|mut m| {
+                            m.mission_type = r.mission_type;
+                            vec![MavMessage::MISSION_ITEM_INT(m)]
+                        })
                         .unwrap_or_default(),
-                    _ => Vec::new(),
+                    None => Vec::new(),
                 }
             }
             MavMessage::MISSION_REQUEST(r) if for_me(r.target_system, r.target_component) => {
                 self.int_mode = false;
-                match self.stored.get(r.seq as usize) {
-                    Some(it) if r.mission_type == mission => wire::item_to_float(it, r.seq, from)
-                        .map(|m| vec![MavMessage::MISSION_ITEM(m)])
+                let Some(list) = list_of(r.mission_type) else {
+                    return Vec::new();
+                };
+                match self.stored[index(list)].get(r.seq as usize) {
+                    Some(it) => wire::item_to_float(it, r.seq, from)
+                        .map(|mut m| {
+                            m.mission_type = r.mission_type;
+                            vec![MavMessage::MISSION_ITEM(m)]
+                        })
                         .unwrap_or_default(),
-                    _ => Vec::new(),
+                    None => Vec::new(),
                 }
             }
             MavMessage::MISSION_CLEAR_ALL(c) if for_me(c.target_system, c.target_component) => {
-                if c.mission_type == mission
-                    || c.mission_type == MavMissionType::MAV_MISSION_TYPE_ALL
-                {
-                    self.stored.clear();
-                    self.rx = None;
-                    self.completed = None;
+                let all = c.mission_type == MavMissionType::MAV_MISSION_TYPE_ALL;
+                let lists: Vec<MissionList> = match list_of(c.mission_type) {
+                    Some(l) => vec![l],
+                    // PX4 clears all three at once; ArduPilot has no such list.
+                    None if all && self.cfg.firmware == Firmware::Px4 => MissionList::ALL.to_vec(),
+                    None => {
+                        return vec![ack_raw(
+                            from,
+                            MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                            c.mission_type,
+                        )];
+                    }
+                };
+                for l in lists {
+                    self.stored[index(l)].clear();
+                    if self.rx.as_ref().is_some_and(|r| r.list == l) {
+                        self.rx = None;
+                    }
+                    if self.completed.is_some_and(|c| c.2 == l) {
+                        self.completed = None;
+                    }
                 }
-                vec![ack(from, MavMissionResult::MAV_MISSION_ACCEPTED)]
+                vec![ack_raw(
+                    from,
+                    MavMissionResult::MAV_MISSION_ACCEPTED,
+                    c.mission_type,
+                )]
             }
             MavMessage::MISSION_ACK(a)
                 if for_me(a.target_system, a.target_component)
@@ -311,36 +399,51 @@ impl SimVehicle {
         }
     }
 
-    fn on_count(&mut self, now: Instant, from: Peer, n: u16) -> Vec<MavMessage> {
+    fn capacity(&self, list: MissionList) -> usize {
+        match list {
+            MissionList::Mission => self.cfg.capacity,
+            MissionList::Fence => self.cfg.fence_capacity,
+            MissionList::Rally => self.cfg.rally_capacity,
+        }
+    }
+
+    /// Whether this list is written item by item as it arrives (ArduPilot's mission
+    /// and rally points) rather than committed whole at the end.
+    fn writes_as_it_goes(&self, list: MissionList) -> bool {
+        self.cfg.firmware == Firmware::ArduPilot && list != MissionList::Fence
+    }
+
+    fn on_count(&mut self, now: Instant, from: Peer, n: u16, list: MissionList) -> Vec<MavMessage> {
         if now < self.started + self.cfg.boot_busy {
-            return vec![ack(from, MavMissionResult::MAV_MISSION_NO_SPACE)];
+            return vec![ack(from, MavMissionResult::MAV_MISSION_NO_SPACE, list)];
         }
         if let Some(r) = &self.rx
             && r.from != from
         {
-            return vec![ack(from, MavMissionResult::MAV_MISSION_DENIED)];
+            return vec![ack(from, MavMissionResult::MAV_MISSION_DENIED, list)];
         }
-        if n as usize > self.cfg.capacity {
+        if n as usize > self.capacity(list) {
             self.rx = None;
-            return vec![ack(from, MavMissionResult::MAV_MISSION_NO_SPACE)];
+            return vec![ack(from, MavMissionResult::MAV_MISSION_NO_SPACE, list)];
         }
         self.completed = None;
         if n == 0 {
             self.rx = None;
-            self.stored.clear();
-            self.completed = Some((from, 0));
-            return vec![ack(from, MavMissionResult::MAV_MISSION_ACCEPTED)];
+            self.stored[index(list)].clear();
+            self.completed = Some((from, 0, list));
+            return vec![ack(from, MavMissionResult::MAV_MISSION_ACCEPTED, list)];
         }
         // A new MISSION_COUNT (also a second upload in the middle of one) starts over.
         self.rx = Some(Receiving {
             from,
+            list,
             count: n,
             next: 0,
             buffer: Vec::with_capacity(n as usize),
             last_request_at: now,
             last_progress_at: now,
         });
-        vec![self.request(from, 0)]
+        vec![self.request(from, 0, list)]
     }
 
     fn on_item(
@@ -349,15 +452,27 @@ impl SimVehicle {
         from: Peer,
         seq: u16,
         item: MissionItem,
+        list: MissionList,
     ) -> Vec<MavMessage> {
-        let Some(r) = &self.rx else {
-            // Our final ACK was lost and the ground station repeats the last item.
-            if let Some((who, n)) = self.completed
+        let firmware = self.cfg.firmware;
+        let receiving = self.rx.as_ref().filter(|r| r.list == list);
+        let Some(r) = receiving else {
+            // Our final ACK was lost and the ground station repeats the last item:
+            // PX4 ACKs it again, ArduPilot (no longer receiving) answers ERROR.
+            if let Some((who, n, l)) = self.completed
                 && who == from
+                && l == list
                 && n > 0
                 && seq == n - 1
             {
-                return vec![ack(from, MavMissionResult::MAV_MISSION_ACCEPTED)];
+                let result = match firmware {
+                    Firmware::Px4 => MavMissionResult::MAV_MISSION_ACCEPTED,
+                    Firmware::ArduPilot => MavMissionResult::MAV_MISSION_ERROR,
+                };
+                return vec![ack(from, result, list)];
+            }
+            if self.rx.is_none() && self.completed.is_some_and(|c| c.0 == from) {
+                return vec![ack(from, MavMissionResult::MAV_MISSION_ERROR, list)];
             }
             return Vec::new();
         };
@@ -365,33 +480,40 @@ impl SimVehicle {
             return Vec::new();
         }
         if seq != r.next {
-            // A duplicate or an item out of order: ask again for the one we need.
-            let next = r.next;
-            if let Some(r) = &mut self.rx {
-                r.last_request_at = now;
-            }
-            return vec![self.request(from, next)];
+            // Not the item expected: ArduPilot says so and keeps receiving; PX4
+            // ignores it. Both wait for the right one (and re-request it on their
+            // timer).
+            return match firmware {
+                Firmware::ArduPilot => {
+                    vec![ack(
+                        from,
+                        MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+                        list,
+                    )]
+                }
+                Firmware::Px4 => Vec::new(),
+            };
         }
-        if !self.frame_supported(item.frame) {
+        if let Some(refusal) = self.refusal(list, &item) {
             self.rx = None;
-            return vec![ack(from, MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME)];
+            return vec![ack(from, refusal, list)];
         }
-        let stored = self.normalize(&item);
-        let firmware = self.cfg.firmware;
+        let stored = self.normalize(list, &item);
+        let writes_as_it_goes = self.writes_as_it_goes(list);
+        let i = index(list);
         let Some(r) = &mut self.rx else {
             return Vec::new();
         };
-        match firmware {
-            Firmware::ArduPilot => {
-                // Written straight into the stored mission, as ArduPilot does.
-                let i = seq as usize;
-                if i < self.stored.len() {
-                    self.stored[i] = stored;
-                } else {
-                    self.stored.push(stored);
-                }
+        if writes_as_it_goes {
+            // Written straight into the stored list, as ArduPilot does.
+            let s = seq as usize;
+            if s < self.stored[i].len() {
+                self.stored[i][s] = stored;
+            } else {
+                self.stored[i].push(stored);
             }
-            Firmware::Px4 => r.buffer.push(stored),
+        } else {
+            r.buffer.push(stored);
         }
         r.next += 1;
         r.last_progress_at = now;
@@ -399,16 +521,90 @@ impl SimVehicle {
         if r.next == r.count {
             let n = r.count;
             let buffer = std::mem::take(&mut r.buffer);
-            match firmware {
-                Firmware::ArduPilot => self.stored.truncate(n as usize),
-                Firmware::Px4 => self.stored = buffer,
+            if writes_as_it_goes {
+                self.stored[i].truncate(n as usize);
+            } else {
+                self.stored[i] = buffer;
             }
             self.rx = None;
-            self.completed = Some((from, n));
-            return vec![ack(from, MavMissionResult::MAV_MISSION_ACCEPTED)];
+            self.completed = Some((from, n, list));
+            return vec![ack(from, MavMissionResult::MAV_MISSION_ACCEPTED, list)];
         }
         let next = r.next;
-        vec![self.request(from, next)]
+        vec![self.request(from, next, list)]
+    }
+
+    /// Why this firmware refuses `item` in `list`, if it does.
+    fn refusal(&self, list: MissionList, item: &MissionItem) -> Option<MavMissionResult> {
+        use MavMissionResult::*;
+        use fence_cmd::*;
+        let global = matches!(
+            item.frame,
+            frame::GLOBAL
+                | frame::GLOBAL_RELATIVE_ALT
+                | frame::GLOBAL_INT
+                | frame::GLOBAL_RELATIVE_ALT_INT
+        );
+        let terrain = matches!(
+            item.frame,
+            frame::GLOBAL_TERRAIN_ALT | frame::GLOBAL_TERRAIN_ALT_INT
+        );
+        let fence_item = (FENCE_RETURN_POINT..=FENCE_CIRCLE_EXCLUSION).contains(&item.command);
+        let vertex = matches!(
+            item.command,
+            FENCE_POLYGON_VERTEX_INCLUSION | FENCE_POLYGON_VERTEX_EXCLUSION
+        );
+        match (self.cfg.firmware, list) {
+            (_, MissionList::Mission) => {
+                if !self.frame_supported(item.frame) {
+                    return Some(MAV_MISSION_UNSUPPORTED_FRAME);
+                }
+                let px4_foreign = fence_item || item.command == RALLY_POINT;
+                (self.cfg.firmware == Firmware::Px4 && px4_foreign).then_some(MAV_MISSION_ERROR)
+            }
+            (Firmware::ArduPilot, MissionList::Fence) => {
+                if !(global || terrain) {
+                    Some(MAV_MISSION_UNSUPPORTED_FRAME)
+                } else if !item.params[0].is_finite()
+                    || (vertex && !(0.0..=255.0).contains(&item.params[0]))
+                {
+                    Some(MAV_MISSION_INVALID_PARAM1)
+                } else if !fence_item {
+                    Some(MAV_MISSION_UNSUPPORTED)
+                } else {
+                    None
+                }
+            }
+            (Firmware::ArduPilot, MissionList::Rally) => {
+                if item.command != RALLY_POINT {
+                    Some(MAV_MISSION_UNSUPPORTED)
+                } else if !matches!(
+                    item.frame,
+                    frame::GLOBAL_RELATIVE_ALT | frame::GLOBAL_RELATIVE_ALT_INT
+                ) {
+                    Some(MAV_MISSION_UNSUPPORTED_FRAME)
+                } else if !(f32::from(i16::MIN)..=f32::from(i16::MAX)).contains(&item.alt_m) {
+                    Some(MAV_MISSION_INVALID_PARAM7)
+                } else {
+                    None
+                }
+            }
+            (Firmware::Px4, l) => {
+                let ours = match l {
+                    MissionList::Fence => fence_item,
+                    _ => item.command == RALLY_POINT,
+                };
+                if !global {
+                    Some(MAV_MISSION_UNSUPPORTED_FRAME)
+                } else if !ours {
+                    Some(MAV_MISSION_UNSUPPORTED)
+                } else if vertex && (item.params[0] + 0.5) < 3.0 {
+                    Some(MAV_MISSION_ERROR)
+                } else {
+                    None
+                }
+            }
+        }
     }
 
     fn frame_supported(&self, f: u8) -> bool {
@@ -434,11 +630,50 @@ impl SimVehicle {
         }
     }
 
-    /// The item as this autopilot stores it and reads it back.
-    fn normalize(&self, item: &MissionItem) -> MissionItem {
+    /// The item as this autopilot stores it in `list` and reads it back.
+    fn normalize(&self, list: MissionList, item: &MissionItem) -> MissionItem {
         let mut it = *item;
-        if self.cfg.firmware == Firmware::Px4 {
-            return it;
+        let px4 = self.cfg.firmware == Firmware::Px4;
+        match list {
+            MissionList::Fence => {
+                it.params = [it.params[0], 0.0, 0.0, 0.0];
+                it.autocontinue = false;
+                if px4 {
+                    // A fresh mission_item_s is not relative: absolute in INT mode.
+                    it.frame = frame::GLOBAL_INT;
+                    if (fence_cmd::FENCE_POLYGON_VERTEX_INCLUSION
+                        ..=fence_cmd::FENCE_POLYGON_VERTEX_EXCLUSION)
+                        .contains(&it.command)
+                    {
+                        it.params[0] = (it.params[0] + 0.5).floor();
+                    }
+                } else {
+                    it.frame = frame::GLOBAL;
+                    it.alt_m = 0.0;
+                    if (fence_cmd::FENCE_POLYGON_VERTEX_INCLUSION
+                        ..=fence_cmd::FENCE_POLYGON_VERTEX_EXCLUSION)
+                        .contains(&it.command)
+                    {
+                        it.params[0] = it.params[0].trunc();
+                    }
+                }
+                return it;
+            }
+            MissionList::Rally => {
+                it.params = [0.0; 4];
+                it.autocontinue = false;
+                if px4 {
+                    it.frame = int_frame(it.frame);
+                } else {
+                    it.frame = frame::GLOBAL_RELATIVE_ALT;
+                    it.alt_m = it.alt_m.trunc();
+                }
+                return it;
+            }
+            MissionList::Mission => {}
+        }
+        if px4 {
+            return px4_mission_item(it);
         }
         it.frame = if cmd::is_nav(it.command) {
             match it.frame {
@@ -468,12 +703,63 @@ impl SimVehicle {
     }
 }
 
-fn ack(to: Peer, result: MavMissionResult) -> MavMessage {
+/// The _INT variant of a global frame (PX4 reads positions back in INT mode so).
+fn int_frame(f: u8) -> u8 {
+    match f {
+        frame::GLOBAL => frame::GLOBAL_INT,
+        frame::GLOBAL_RELATIVE_ALT => frame::GLOBAL_RELATIVE_ALT_INT,
+        f => f,
+    }
+}
+
+/// A mission item as PX4's mission manager stores and reads back a positional NAV
+/// command: only the params it keeps for that command (its
+/// `format_mavlink_mission_item`), yaw in [0, 360), flags as 0 or 1. Items in
+/// frame MISSION are kept verbatim.
+fn px4_mission_item(mut it: MissionItem) -> MissionItem {
+    if it.frame == frame::MISSION {
+        return it;
+    }
+    it.frame = int_frame(it.frame);
+    let yaw = |v: f32| {
+        if v.is_finite() {
+            v.rem_euclid(360.0)
+        } else {
+            v
+        }
+    };
+    let flag = |v: f32| if v > 0.0 { 1.0 } else { 0.0 };
+    let [p1, p2, p3, p4] = it.params;
+    it.params = match it.command {
+        cmd::NAV_WAYPOINT => [p1, p2, 0.0, yaw(p4)],
+        cmd::NAV_LOITER_UNLIM => [0.0, 0.0, p3, yaw(p4)],
+        cmd::NAV_LOITER_TIME => [p1, flag(p2), p3, flag(p4)],
+        cmd::NAV_LAND => [0.0, p2, 0.0, yaw(p4)],
+        cmd::NAV_TAKEOFF | cmd::NAV_VTOL_TAKEOFF | cmd::NAV_VTOL_LAND => [0.0, 0.0, 0.0, yaw(p4)],
+        cmd::NAV_LOITER_TO_ALT => [flag(p1), p2, 0.0, flag(p4)],
+        _ => it.params,
+    };
+    it
+}
+
+fn index(list: MissionList) -> usize {
+    match list {
+        MissionList::Mission => 0,
+        MissionList::Fence => 1,
+        MissionList::Rally => 2,
+    }
+}
+
+fn ack(to: Peer, result: MavMissionResult, list: MissionList) -> MavMessage {
+    ack_raw(to, result, list.mav_type())
+}
+
+fn ack_raw(to: Peer, result: MavMissionResult, mission_type: MavMissionType) -> MavMessage {
     MavMessage::MISSION_ACK(MISSION_ACK_DATA {
         target_system: to.system,
         target_component: to.component,
         mavtype: result,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        mission_type,
         opaque_id: 0,
     })
 }
