@@ -261,18 +261,27 @@ pub fn run(a: UploadArgs) -> CliResult {
             }
         }
         if !verified {
-            let text: Vec<String> = reports
+            let bad: Vec<&ListReport> = reports.iter().filter(|r| !r.verify.verified()).collect();
+            let text: Vec<String> = bad
                 .iter()
-                .filter(|r| !r.verify.verified())
                 .map(|r| format!("{} list:\n{}", r.list, r.verify.describe()))
+                .collect();
+            let held: Vec<&str> = bad
+                .iter()
+                .map(|r| match r.list {
+                    MissionList::Mission => "the mission",
+                    MissionList::Fence => "the fence",
+                    MissionList::Rally => "the rally points",
+                })
                 .collect();
             return Err(Failure::msg(
                 Exit::Link,
                 format!(
                     "the vehicle's read-back differs from the upload:\n{}\n\
-                     The upload completed, so the vehicle now holds the list as read back: \
+                     The upload completed, so the vehicle now holds {} as read back: \
                      upload again or clear it before flying",
-                    text.join("\n")
+                    text.join("\n"),
+                    held.join(" and ")
                 ),
             ));
         }

@@ -458,3 +458,343 @@ fn download_of_legacy_answers_is_accepted() {
         assert!(steps < 100);
     }
 }
+
+// ---- fence and rally lists, the measured step timeout, the unasked re-send ----
+
+fn fence() -> crate::mission::fence::Geofence {
+    use crate::mission::fence::{FenceCircle, FencePoint, FencePolygon, Geofence};
+    Geofence {
+        polygons: vec![
+            FencePolygon {
+                inclusion: true,
+                vertices: vec![
+                    FencePoint::new(46.84, -121.77),
+                    FencePoint::new(46.87, -121.77),
+                    FencePoint::new(46.87, -121.74),
+                    FencePoint::new(46.84, -121.74),
+                ],
+            },
+            FencePolygon {
+                inclusion: false,
+                vertices: vec![
+                    FencePoint::new(46.850, -121.760),
+                    FencePoint::new(46.852, -121.760),
+                    FencePoint::new(46.852, -121.758),
+                ],
+            },
+        ],
+        circles: vec![FenceCircle {
+            inclusion: false,
+            center: FencePoint::new(46.86, -121.75),
+            radius_m: 150.5,
+        }],
+        max_alt_amsl_m: None,
+    }
+}
+
+fn rally_items() -> Vec<MissionItem> {
+    use crate::mission::fence::RallyPoint;
+    [(46.845, -121.765, 80.0), (46.865, -121.745, 123.7)]
+        .iter()
+        .map(|&(la, lo, alt)| RallyPoint::new(la, lo, alt, AltFrame::Relative).to_item())
+        .collect()
+}
+
+fn list_net(
+    fw: Firmware,
+    list: MissionList,
+    op: Operation,
+    faults: FaultConfig,
+) -> SimNet<Transfer> {
+    let now = Instant::now();
+    let t = Transfer::of_list(list, op, GCS, VEHICLE, Timing::default(), now);
+    SimNet::new(now, t, GCS, vec![vehicle(fw, now)], faults)
+}
+
+fn restart_list(net: &mut SimNet<Transfer>, list: MissionList, op: Operation) {
+    net.ground = Transfer::of_list(list, op, GCS, VEHICLE, Timing::default(), net.now);
+}
+
+#[test]
+fn fence_and_rally_lists_round_trip_on_both_firmwares_beside_the_mission() {
+    use crate::mission::fence::{Geofence, RallyPoint};
+    let lossy = FaultConfig {
+        loss: 0.2,
+        duplicate: 0.05,
+        reorder: true,
+        seed: 5,
+    };
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        for faults in [FaultConfig::default(), lossy] {
+            let wire = mission(fw, 6, AltFrame::Relative).to_wire_items();
+            let mut net = net_for(
+                vehicle(fw, Instant::now()),
+                Operation::Upload(wire.clone()),
+                faults,
+                Instant::now(),
+            );
+            assert!(run(&mut net).is_ok());
+            for (list, items) in [
+                (MissionList::Fence, fence().to_items()),
+                (MissionList::Rally, rally_items()),
+            ] {
+                restart_list(&mut net, list, Operation::Upload(items.clone()));
+                assert_eq!(
+                    run(&mut net),
+                    Ok(Outcome::Uploaded { count: items.len() }),
+                    "{fw:?} {list} {faults:?}"
+                );
+                restart_list(&mut net, list, Operation::Download);
+                let Ok(Outcome::Downloaded(back)) = run(&mut net) else {
+                    panic!("{fw:?} {list}: download failed");
+                };
+                // No home item in these lists: seq 0 is the first vertex / point.
+                assert_eq!(back.len(), items.len(), "{fw:?} {list}");
+                assert_eq!(
+                    (back[0].lat_e7, back[0].lon_e7),
+                    (items[0].lat_e7, items[0].lon_e7)
+                );
+                let r = verify::compare_list(list, fw, mav_type::QUADROTOR, &items, &back);
+                assert!(r.verified(), "{fw:?} {list}: {}", r.describe());
+                match list {
+                    MissionList::Fence => assert_eq!(Geofence::from_items(&back).unwrap(), fence()),
+                    _ => {
+                        let pts: Vec<_> = back.iter().filter_map(RallyPoint::from_item).collect();
+                        assert_eq!(pts.len(), 2);
+                        // ArduPilot keeps whole metres (int16), PX4 the float.
+                        let want = if fw == Firmware::ArduPilot {
+                            123.0
+                        } else {
+                            123.7
+                        };
+                        assert_eq!(pts[1].alt_m, want);
+                    }
+                }
+            }
+            // The mission is untouched by the other lists' transfers.
+            let held = net.vehicles[0].items().to_vec();
+            assert!(verify::compare(fw, mav_type::QUADROTOR, &wire, &held).verified());
+            assert_eq!(
+                net.vehicles[0].list_items(MissionList::Fence).len(),
+                fence().to_items().len()
+            );
+            // Clearing the fence leaves mission and rally.
+            restart_list(&mut net, MissionList::Fence, Operation::Clear);
+            assert_eq!(run(&mut net), Ok(Outcome::Cleared));
+            assert!(net.vehicles[0].list_items(MissionList::Fence).is_empty());
+            assert_eq!(net.vehicles[0].list_items(MissionList::Rally).len(), 2);
+            assert_eq!(net.vehicles[0].items().len(), wire.len());
+        }
+    }
+}
+
+#[test]
+fn each_firmware_refuses_what_it_refuses_in_fence_and_rally_lists() {
+    use MavMissionResult::*;
+    // ArduPilot: a rally point relative to nothing (absolute frame) is an
+    // unsupported frame; PX4 takes it.
+    let mut abs = rally_items();
+    abs[0].frame = frame::GLOBAL_INT;
+    let mut net = list_net(
+        Firmware::ArduPilot,
+        MissionList::Rally,
+        Operation::Upload(abs.clone()),
+        FaultConfig::default(),
+    );
+    assert!(matches!(
+        run(&mut net),
+        Err(ProtocolError::Refused {
+            result: MAV_MISSION_UNSUPPORTED_FRAME,
+            ..
+        })
+    ));
+    let mut net = list_net(
+        Firmware::Px4,
+        MissionList::Rally,
+        Operation::Upload(abs),
+        FaultConfig::default(),
+    );
+    assert!(run(&mut net).is_ok());
+    // PX4: a polygon "of 2 vertices" is refused with MAV_MISSION_ERROR; ArduPilot
+    // takes the items (its polygon check comes when the fence is used).
+    let mut two = fence().to_items()[..2].to_vec();
+    for it in &mut two {
+        it.params[0] = 2.0;
+    }
+    let mut net = list_net(
+        Firmware::Px4,
+        MissionList::Fence,
+        Operation::Upload(two.clone()),
+        FaultConfig::default(),
+    );
+    assert!(matches!(
+        run(&mut net),
+        Err(ProtocolError::Refused {
+            result: MAV_MISSION_ERROR,
+            ..
+        })
+    ));
+    let mut net = list_net(
+        Firmware::ArduPilot,
+        MissionList::Fence,
+        Operation::Upload(two),
+        FaultConfig::default(),
+    );
+    assert!(run(&mut net).is_ok());
+    // A rally point in the fence list is no fence item on either.
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        let mut net = list_net(
+            fw,
+            MissionList::Fence,
+            Operation::Upload(rally_items()),
+            FaultConfig::default(),
+        );
+        let e = run(&mut net).unwrap_err();
+        assert!(
+            e.to_string().contains("does not support this command"),
+            "{fw:?}: {e}"
+        );
+    }
+}
+
+/// Simulated time a 20-item upload to `fw` takes with `schedule` deciding each
+/// message's fate, and how many item messages went up.
+fn timed_upload(
+    fw: Firmware,
+    schedule: impl FnMut(crate::sim::Direction, &MavMessage) -> crate::sim::Fate + 'static,
+) -> (Duration, Result<Outcome, ProtocolError>) {
+    let now = Instant::now();
+    let wire = mission(fw, 20, AltFrame::Relative).to_wire_items();
+    let mut net = net_for(
+        vehicle(fw, now),
+        Operation::Upload(wire),
+        FaultConfig::default(),
+        now,
+    );
+    net.set_schedule(schedule);
+    let r = run(&mut net);
+    (net.now - now, r)
+}
+
+#[test]
+fn a_lost_item_on_a_fast_link_costs_a_few_round_trips_not_the_vehicles_second() {
+    use crate::sim::{Direction, Fate};
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        let (clean, r) = timed_upload(fw, |_, _| Fate::Deliver);
+        assert!(r.is_ok());
+        // Drop our first copy of item 12: the vehicle waits for it and would ask
+        // again only after its 1 s re-request interval.
+        let mut dropped = false;
+        let (lossy, r) = timed_upload(fw, move |dir, m| match (dir, m) {
+            (Direction::Up, MavMessage::MISSION_ITEM_INT(i)) if i.seq == 12 && !dropped => {
+                dropped = true;
+                Fate::Drop
+            }
+            _ => Fate::Deliver,
+        });
+        assert!(r.is_ok(), "{fw:?} {r:?}");
+        let cost = lossy - clean;
+        // The link's round trip is 40 ms (20 ms each way); the step timeout follows
+        // it (bounded below by 50 ms), so the loss costs a few round trips at most
+        // (item 13 goes with the re-sent 12, which wins one round trip back).
+        assert!(
+            cost < Duration::from_millis(400),
+            "{fw:?}: the loss cost {cost:?}"
+        );
+        assert!(cost > Duration::ZERO, "{fw:?}: a loss that cost nothing?");
+    }
+}
+
+#[test]
+fn a_lost_request_gets_the_awaited_item_sent_unasked() {
+    use crate::sim::{Direction, Fate};
+    use std::cell::RefCell;
+    use std::rc::Rc;
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        // Drop every request for item 7 (legacy or INT): the vehicle would never be
+        // heard asking for it, so it can arrive only unasked.
+        let item7_sent = Rc::new(RefCell::new(0));
+        let seen = item7_sent.clone();
+        let (_, r) = timed_upload(fw, move |dir, m| match (dir, m) {
+            (Direction::Down(_), MavMessage::MISSION_REQUEST(q)) if q.seq == 7 => Fate::Drop,
+            (Direction::Down(_), MavMessage::MISSION_REQUEST_INT(q)) if q.seq == 7 => Fate::Drop,
+            (Direction::Up, MavMessage::MISSION_ITEM_INT(i)) if i.seq == 7 => {
+                *seen.borrow_mut() += 1;
+                Fate::Deliver
+            }
+            _ => Fate::Deliver,
+        });
+        let wire_len = mission(fw, 20, AltFrame::Relative).to_wire_items().len();
+        assert_eq!(r, Ok(Outcome::Uploaded { count: wire_len }), "{fw:?}");
+        assert!(*item7_sent.borrow() >= 1, "{fw:?}: item 7 never went");
+    }
+}
+
+#[test]
+fn a_lost_download_reply_costs_a_few_round_trips() {
+    use crate::sim::Fate;
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        let now = Instant::now();
+        let wire = mission(fw, 20, AltFrame::Relative).to_wire_items();
+        let mut v = vehicle(fw, now);
+        v.set_items(wire.clone());
+        let mut net = net_for(v, Operation::Download, FaultConfig::default(), now);
+        let clean = {
+            assert!(run(&mut net).is_ok());
+            net.now - now
+        };
+        let start = net.now;
+        restart(&mut net, Operation::Download);
+        let mut dropped = false;
+        net.set_schedule(move |_, m| match m {
+            MavMessage::MISSION_ITEM_INT(i) if i.seq == 9 && !dropped => {
+                dropped = true;
+                Fate::Drop
+            }
+            MavMessage::MISSION_ITEM(i) if i.seq == 9 && !dropped => {
+                dropped = true;
+                Fate::Drop
+            }
+            _ => Fate::Deliver,
+        });
+        let Ok(Outcome::Downloaded(back)) = run(&mut net) else {
+            panic!("{fw:?}");
+        };
+        assert_eq!(back.len(), wire.len());
+        let cost = (net.now - start).saturating_sub(clean);
+        // The first download measured nothing yet when it began (1.5 s initial
+        // timeout), but by item 9 the round trip is known.
+        assert!(cost < Duration::from_millis(400), "{fw:?}: {cost:?}");
+    }
+}
+
+#[test]
+fn a_slow_link_gets_a_longer_step_timeout_and_still_no_needless_resends() {
+    // 400 ms each way (a busy radio): a step timeout fixed near loopback's would
+    // resend every item; the measured one waits for the answer.
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        let now = Instant::now();
+        let wire = mission(fw, 15, AltFrame::Relative).to_wire_items();
+        let mut net = net_for(
+            vehicle(fw, now),
+            Operation::Upload(wire),
+            FaultConfig::default(),
+            now,
+        );
+        net.delay = Duration::from_millis(400);
+        let mut stats = None;
+        let ended = net.run_until(Duration::from_secs(600), |t| {
+            while let Some(e) = t.poll_event() {
+                if let Event::Stats(s) = e {
+                    stats = Some(s);
+                }
+            }
+            stats.is_some()
+        });
+        assert!(ended);
+        let s = stats.unwrap();
+        assert_eq!(s.retries, 0, "{fw:?}: {s:?}");
+        let rtt = s.rtt_ms.unwrap();
+        assert!((790.0..=810.0).contains(&rtt), "{fw:?}: measured {rtt} ms");
+    }
+}
