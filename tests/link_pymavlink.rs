@@ -296,3 +296,109 @@ fn read_back_that_differs_is_named_and_exit_5() {
     assert!(err.contains("item 2: altitude (m)"), "{err}");
     assert!(err.contains("now holds the mission as read back"), "{err}");
 }
+
+/// A fence and rally points uploaded by us, as pymavlink decodes them: the commands,
+/// frames and mission types MAVLink defines (named by pymavlink's own definitions),
+/// each polygon vertex carrying its polygon's vertex count in param1, a circle its
+/// radius, a rally point its position and altitude; read back by us as sent.
+#[test]
+fn fence_and_rally_lists_reach_a_pymavlink_vehicle_as_mavlink_defines_them() {
+    use mavplan::link::MissionList;
+    use mavplan::mission::AltFrame;
+    use mavplan::mission::fence::{FenceCircle, FencePoint, FencePolygon, Geofence, RallyPoint};
+    require_pymavlink();
+    let dir = tempfile::tempdir().unwrap();
+    let dump = dir.path().join("held.json");
+    let mut child = Command::new("python3")
+        .arg(peer("mission_vehicle.py"))
+        .args(["--firmware", "px4", "--seconds", "60", "--dump"])
+        .arg(&dump)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("python3 runs");
+    let stdout = child.stdout.take().unwrap();
+    let _reaped = Reaped(child);
+    let port = line_matching(stdout, |l| l.strip_prefix("PORT ").map(str::to_string));
+
+    let mut m = mission(Firmware::Px4);
+    m.fence = Geofence {
+        polygons: vec![FencePolygon {
+            inclusion: true,
+            vertices: vec![
+                FencePoint::new(47.39, 8.54),
+                FencePoint::new(47.40, 8.54),
+                FencePoint::new(47.40, 8.55),
+                FencePoint::new(47.39, 8.55),
+            ],
+        }],
+        circles: vec![FenceCircle {
+            inclusion: false,
+            center: FencePoint::new(47.395, 8.545),
+            radius_m: 42.5,
+        }],
+        max_alt_amsl_m: None,
+    };
+    m.rally = vec![
+        RallyPoint::new(47.3981, 8.5462, 35.0, AltFrame::Relative),
+        RallyPoint::new(47.3991, 8.5472, 40.5, AltFrame::Relative),
+    ];
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let report = rt.block_on(async {
+        tokio::time::timeout(Duration::from_secs(60), async {
+            let o = LinkOptions::new(format!("udpout:127.0.0.1:{port}").parse().unwrap());
+            let mut link = Link::connect(&o).await.expect("pymavlink vehicle heard");
+            link.upload_lists(&m, &MissionList::ALL, &mut |_| {})
+                .await
+                .expect("upload")
+        })
+        .await
+        .expect("bounded")
+    });
+    assert!(report.verified());
+    let read = |suffix: &str| -> Vec<Value> {
+        let p = format!("{}{suffix}", dump.display());
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let fence = read(".fence");
+    assert_eq!(fence.len(), 5);
+    for (i, v) in fence[..4].iter().enumerate() {
+        assert_eq!(v["seq"], i, "no home item: the first vertex is seq 0");
+        assert_eq!(
+            v["command_name"],
+            "MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION"
+        );
+        assert_eq!(v["mission_type_name"], "MAV_MISSION_TYPE_FENCE");
+        assert_eq!(v["params"][0], 4.0, "vertex count");
+        assert_eq!(
+            v["x"].as_i64(),
+            Some(m.fence.polygons[0].vertices[i].lat_e7 as i64)
+        );
+        assert_eq!(
+            v["y"].as_i64(),
+            Some(m.fence.polygons[0].vertices[i].lon_e7 as i64)
+        );
+    }
+    assert_eq!(
+        fence[4]["command_name"],
+        "MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION"
+    );
+    assert_eq!(fence[4]["params"][0], 42.5, "radius in param1");
+    assert_eq!(fence[4]["x"].as_i64(), Some(473_950_000));
+    let rally = read(".rally");
+    assert_eq!(rally.len(), 2);
+    for (v, r) in rally.iter().zip(&m.rally) {
+        assert_eq!(v["command_name"], "MAV_CMD_NAV_RALLY_POINT");
+        assert_eq!(v["frame_name"], "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT");
+        assert_eq!(v["mission_type_name"], "MAV_MISSION_TYPE_RALLY");
+        assert_eq!(v["x"].as_i64(), Some(r.lat_e7 as i64));
+        assert_eq!(v["z"].as_f64(), Some(f64::from(r.alt_m)));
+    }
+    // The mission list beside them is the mission, not a fence.
+    let mission_rows = read("");
+    assert_eq!(mission_rows.len(), m.items.len());
+    assert!(
+        mission_rows
+            .iter()
+            .all(|v| v["mission_type_name"] == "MAV_MISSION_TYPE_MISSION")
+    );
+}
