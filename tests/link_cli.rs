@@ -371,3 +371,37 @@ fn signing_through_the_binaries() {
     ]));
     assert_eq!(code(&o), 5, "{}", stderr(&o));
 }
+
+#[test]
+fn download_json_reports_each_list_and_clear_takes_only() {
+    for firmware in ["px4", "ardupilot"] {
+        let s = sim(firmware);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("back.plan");
+        let o = run(mavplan()
+            .args(["download", "--link", &s.address, "--json", "--out"])
+            .arg(&out));
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+        let lists: Vec<&str> = j["lists"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|l| l["list"].as_str().unwrap())
+            .collect();
+        assert_eq!(lists, ["mission", "fence", "rally"], "{firmware}");
+        for l in j["lists"].as_array().unwrap() {
+            assert_eq!(l["items"], 0);
+            assert!(l["download"]["retries"].is_u64(), "{l}");
+        }
+        let o = run(mavplan().args(["clear", "--link", &s.address, "--only", "fence"]));
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        assert!(
+            String::from_utf8_lossy(&o.stdout).contains("cleared the fence list"),
+            "{}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        let o = run(mavplan().args(["clear", "--link", &s.address, "--only", "nofly"]));
+        assert_eq!(code(&o), 2, "{}", stderr(&o));
+    }
+}

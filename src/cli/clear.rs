@@ -36,10 +36,10 @@ pub fn run(a: ClearArgs) -> CliResult {
             }
         }
         link_args::note_other_vehicles(&link);
-        let what = if cleared == ["mission"] {
-            "the mission".to_string()
-        } else {
-            format!("the {} lists", cleared.join(", "))
+        let what = match cleared.as_slice() {
+            ["mission"] => "the mission".to_string(),
+            [one] => format!("the {one} list"),
+            more => format!("the {} lists", more.join(", ")),
         };
         outln!("cleared {what} on system {}", link.vehicle().peer.system)?;
         Ok(())

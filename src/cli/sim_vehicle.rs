@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 
 use super::link_args;
 use crate::error::{CliResult, Exit, Failure};
-use crate::link::{LinkAddress, SigningKey};
+use crate::link::{LinkAddress, MissionList, SigningKey};
 use crate::mission::{Firmware, mav_type};
 use crate::sim::{FaultConfig, VehicleConfig, run};
 
@@ -110,6 +110,7 @@ pub fn run(a: SimVehicleArgs) -> CliResult {
         let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(a.seconds);
         let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let mut items = Vec::new();
+        let mut others = Vec::new();
         loop {
             let (conn, actual) = run::open_listener(&address, signing.as_ref())
                 .await
@@ -127,7 +128,7 @@ pub fn run(a: SimVehicleArgs) -> CliResult {
                     _ = tokio::signal::ctrl_c() => flag.store(true, std::sync::atomic::Ordering::SeqCst),
                 }
             };
-            let report = run::serve(conn, cfg.clone(), faults, items, stop).await;
+            let report = run::serve_lists(conn, cfg.clone(), faults, items, others, stop).await;
             let done = interrupted.load(std::sync::atomic::Ordering::SeqCst)
                 || tokio::time::Instant::now() >= deadline;
             // A TCP ground station hung up: keep the mission and accept the next one,
@@ -136,12 +137,18 @@ pub fn run(a: SimVehicleArgs) -> CliResult {
                 return Ok::<_, Failure>(report);
             }
             items = report.items;
+            others = vec![
+                (MissionList::Fence, report.fence),
+                (MissionList::Rally, report.rally),
+            ];
         }
     })?;
     let _ = writeln!(
         std::io::stderr(),
-        "sim-vehicle: stopping with {} items ({} messages in, {} out)",
+        "sim-vehicle: stopping with {} items, {} fence items, {} rally points ({} messages in, {} out)",
         report.items.len(),
+        report.fence.len(),
+        report.rally.len(),
         report.messages_received,
         report.messages_sent
     );

@@ -12,8 +12,9 @@
 //!   several vehicles are an error, the autopilot component wins), firmware from
 //!   HEARTBEAT.autopilot, one transfer at a time, cancel, and numbering a mission for
 //!   the vehicle (DO_JUMP targets via [`crate::mission::Mission::for_firmware`]).
-//! - [`protocol`]: one mission upload, download or clear: what to send next, when to
-//!   resend, when to give up, what a refusal means.
+//! - [`protocol`]: one upload, download or clear of one list (mission, fence or rally,
+//!   [`MissionList`]): what to send next, when to resend (the step timeout follows the
+//!   measured round trip, [`rto`]), when to give up, what a refusal means.
 //! - [`driver`]: nothing but I/O: opens the connection, feeds the endpoint messages
 //!   and the clock, sends what it emits, and turns its events into [`Link`]'s async
 //!   calls. Error messages gain the address there.

@@ -10,6 +10,7 @@ use serde::Serialize;
 
 use super::faults::{FaultConfig, Faults};
 use super::vehicle::{SimVehicle, VehicleConfig};
+use crate::link::MissionList;
 use crate::link::driver::{Connection, send_as, spawn_reader};
 use crate::mission::{Firmware, MissionItem};
 
@@ -20,6 +21,9 @@ pub struct SimReport {
     pub vehicle_type: u8,
     /// Items as the vehicle numbers them (ArduPilot: home at 0).
     pub items: Vec<MissionItem>,
+    /// The fence and rally lists held (no home item).
+    pub fence: Vec<MissionItem>,
+    pub rally: Vec<MissionItem>,
     pub messages_received: u64,
     pub messages_sent: u64,
 }
@@ -33,12 +37,27 @@ pub async fn serve(
     initial: Vec<MissionItem>,
     stop: impl Future<Output = ()>,
 ) -> SimReport {
+    serve_lists(conn, cfg, faults, initial, Vec::new(), stop).await
+}
+
+/// Like [`serve`], with fence or rally lists already on the vehicle too.
+pub async fn serve_lists(
+    conn: Connection,
+    cfg: VehicleConfig,
+    faults: FaultConfig,
+    initial: Vec<MissionItem>,
+    other_lists: Vec<(MissionList, Vec<MissionItem>)>,
+    stop: impl Future<Output = ()>,
+) -> SimReport {
     let conn = Arc::new(conn);
     let me = cfg.me;
     let (mut rx, reader) = spawn_reader(conn.clone());
     let start = tokio::time::Instant::now();
     let mut vehicle = SimVehicle::new(cfg, start.into_std());
     vehicle.set_items(initial);
+    for (list, items) in other_lists {
+        vehicle.set_list(list, items);
+    }
     let mut f_in = Faults::new(faults);
     let mut f_out = Faults::new(FaultConfig {
         seed: faults
@@ -80,6 +99,8 @@ pub async fn serve(
         firmware: vehicle.config().firmware,
         vehicle_type: vehicle.config().vehicle_type,
         items: vehicle.items().to_vec(),
+        fence: vehicle.list_items(MissionList::Fence).to_vec(),
+        rally: vehicle.list_items(MissionList::Rally).to_vec(),
         messages_received: received,
         messages_sent: sent,
     }
