@@ -106,8 +106,11 @@ impl LinkArgs {
             FirmwareChoice::ArduPilot => Some(Firmware::ArduPilot),
         };
         o.signing = signing;
+        // The backed-off timeout stays within 4 initial ones (6 s for the default
+        // 1.5 s), so a shorter initial timeout also bounds how long a step can take.
         o.timing = Timing {
             step_timeout: Duration::from_millis(self.step_timeout_ms),
+            max_step_timeout: Duration::from_millis(self.step_timeout_ms.saturating_mul(4)),
             ..Timing::default()
         };
         Ok(o)

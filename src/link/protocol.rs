@@ -34,7 +34,8 @@
 //! holding it.
 //!
 //! A transfer gives up when nothing at all was heard from the vehicle for
-//! `max_silent_retries + 1` initial step timeouts (the vehicle stopped answering), or
+//! `max_silent_retries + 1` initial step timeouts and as many timeouts in a row (the
+//! vehicle stopped answering), or
 //! when one step took `max_step_attempts` (25) tries while the vehicle is still heard
 //! (heartbeats, other answers): with 30 % loss each way a step then fails with
 //! probability about 0.51^25, which keeps a 200-item upload-and-verify reliable.
@@ -114,7 +115,7 @@ pub struct Timing {
     /// Nor longer than this, however often it is doubled.
     pub max_step_timeout: Duration,
     /// Give up when nothing was heard from the vehicle for this many initial step
-    /// timeouts, plus one.
+    /// timeouts plus one, and for more than this many timeouts in a row.
     pub max_silent_retries: u32,
     /// Tries of one step (while the vehicle is still heard) before giving up.
     pub max_step_attempts: u32,
@@ -330,6 +331,8 @@ pub struct Transfer {
     sent_once_at: Option<Instant>,
     started: Instant,
     last_heard: Instant,
+    /// Timeouts in a row with nothing heard during the wait.
+    silent_retries: u32,
     retries: u32,
     step_attempts: u32,
     /// A download step was answered with an error once already.
@@ -372,6 +375,7 @@ impl Transfer {
             sent_once_at: None,
             started: now,
             last_heard: now,
+            silent_retries: 0,
             retries: 0,
             refused_once: false,
             step_attempts: 0,
@@ -560,7 +564,12 @@ impl Transfer {
         // Woken at the silence limit too, so giving up does not wait for a long
         // backed-off timeout.
         let silence_end = self.last_heard + self.timing.silence_limit();
-        self.deadline = Some((now + self.rto.timeout()).min(silence_end.max(now)));
+        let next = now + self.rto.timeout();
+        self.deadline = Some(if silence_end > now {
+            next.min(silence_end)
+        } else {
+            next
+        });
     }
 
     /// A step moved forward: its retry budget starts again.
@@ -588,9 +597,18 @@ impl Transfer {
             return;
         }
         self.step_attempts += 1;
+        if now.saturating_duration_since(self.last_heard) >= self.rto.timeout() {
+            self.silent_retries += 1;
+        } else {
+            self.silent_retries = 0;
+        }
         let during = self.step();
         let attempts = self.step_attempts;
-        if now.saturating_duration_since(self.last_heard) >= self.timing.silence_limit() {
+        // Silent both for long enough and for enough tries: a short measured timeout
+        // must not give up on a vehicle between two of its heartbeats.
+        let silent_long =
+            now.saturating_duration_since(self.last_heard) >= self.timing.silence_limit();
+        if silent_long && self.silent_retries > self.timing.max_silent_retries {
             self.finish_at(now, Err(ProtocolError::NoAnswer { during, attempts }));
             return;
         }
