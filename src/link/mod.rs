@@ -12,8 +12,9 @@
 //!   several vehicles are an error, the autopilot component wins), firmware from
 //!   HEARTBEAT.autopilot, one transfer at a time, cancel, and numbering a mission for
 //!   the vehicle (DO_JUMP targets via [`crate::mission::Mission::for_firmware`]).
-//! - [`protocol`]: one mission upload, download or clear: what to send next, when to
-//!   resend, when to give up, what a refusal means.
+//! - [`protocol`]: one upload, download or clear of one list (mission, fence or rally,
+//!   [`MissionList`]): what to send next, when to resend (the step timeout follows the
+//!   measured round trip, [`rto`]), when to give up, what a refusal means.
 //! - [`driver`]: nothing but I/O: opens the connection, feeds the endpoint messages
 //!   and the clock, sends what it emits, and turns its events into [`Link`]'s async
 //!   calls. Error messages gain the address there.
@@ -27,8 +28,8 @@
 //!
 //! ```text
 //! let mut link = Link::connect(&LinkOptions::new("tcpout:127.0.0.1:5760".parse()?)).await?;
-//! let report = link.upload(&mission, &mut |done, total| ..).await?;   // upload + read back
-//! if !report.verify.verified() { eprintln!("{}", report.verify.describe()) }
+//! let report = link.upload_lists(&mission, &MissionList::ALL, &mut |p| ..).await?; // upload + read back
+//! if !report.verified() { /* report.lists[i].verify.describe() */ }
 //! ```
 
 use std::time::Instant;
@@ -39,6 +40,7 @@ pub mod address;
 pub mod driver;
 pub mod endpoint;
 pub mod protocol;
+pub mod rto;
 pub mod signing;
 pub mod verify;
 pub mod wire;
@@ -49,11 +51,13 @@ mod endpoint_tests;
 mod tests;
 
 pub use address::{AddressError, LinkAddress};
-pub use driver::{Link, LinkError, LinkOptions, UploadReport};
+pub use driver::{Link, LinkError, LinkOptions, ListReport, Progress, UploadReport};
 pub use endpoint::{
     DiscoveryError, Endpoint, EndpointConfig, EndpointError, EndpointEvent, GCS, Vehicle,
 };
-pub use protocol::{Event, Operation, Outcome, ProtocolError, Timing, Transfer};
+pub use protocol::{
+    Event, MissionList, Operation, Outcome, ProtocolError, Timing, Transfer, TransferStats,
+};
 pub use signing::SigningKey;
 pub use verify::VerifyReport;
 pub use wire::Peer;
