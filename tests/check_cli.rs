@@ -319,3 +319,36 @@ fn a_fixed_wing_takeoff_climbing_1600_m_toward_the_ridge_fails_with_place_and_nu
     assert!((x - X0 - 3015.0).abs() < 20.0, "at x = {}", x - X0);
     assert!((Y0 - y - 3000.0).abs() < 1.0, "at y = {}", Y0 - y);
 }
+
+/// A climb-out helix that has the clearance on one side of its circle and passes 25 m
+/// over the valley wall on the next turn fails: from the first point with the
+/// clearance, the clearance holds. Found by the corpus's independent check
+/// (benches/corpus/check.py), which measured 26 m there after 90 m earlier; the check
+/// had measured "has the clearance" only over each probe's along-track rectangle,
+/// which on a curve reaches further and said "not yet" until past the wall.
+#[test]
+fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = Command::new(env!("CARGO_BIN_EXE_mavplan"))
+        .arg("check")
+        .arg(root.join("tests/fixtures/helix_low_over_a_wall.waypoints"))
+        .arg("--dem")
+        .arg(root.join("dem/exploradores_aster30m_utm18s.tif"))
+        .args([
+            "--clearance",
+            "90",
+            "--ceiling",
+            "1870",
+            "--turn-radius",
+            "200",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_ne!(out.status.code(), Some(0), "{stdout}");
+    assert!(
+        stdout.contains("helix at item 2: the loiter-to-altitude helix passes")
+            && stdout.contains("below the 90.0 m clearance"),
+        "{stdout}"
+    );
+}

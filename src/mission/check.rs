@@ -213,7 +213,9 @@ pub fn check_probes<P: PartName>(
     let mut slope_anchor: Option<(f64, f64, f64)> = None;
     let mut slope_flagged: Vec<P> = Vec::new();
     // (part index, altitude AMSL, corridor ground) of every probe with known ground.
-    let mut known: Vec<(usize, f64, f64, [f64; 2])> = Vec::new();
+    // (part, altitude AMSL, ground, position, has the clearance)
+    let mut known: Vec<(usize, f64, f64, [f64; 2], bool)> = Vec::new();
+    let mut climbed = false;
     for s in probes {
         let idx = match parts.iter().position(|p| p.part == s.part) {
             Some(i) => i,
@@ -308,12 +310,26 @@ pub fn check_probes<P: PartName>(
             pr.at_m = Some([s.x_m, s.y_m]);
         }
         pr.max_alt_amsl_m = Some(pr.max_alt_amsl_m.map_or(alt_amsl, |m: f64| m.max(alt_amsl)));
-        known.push((idx, alt_amsl, ground, [s.x_m, s.y_m]));
+        // Whether the climb-out has the clearance here, on the ground across the margin
+        // at this very point: a probe's rectangle reaches along the track (more on a
+        // curve), so it alone would say "not yet" where the aircraft already has it,
+        // and a helix that then passes low over a wall on its next turn would still
+        // count as climbing out. The clearance holds from the first point that has it
+        // on either measure.
+        let has_clearance = alt_amsl - ground >= limits.clearance_m - 1e-9
+            || (phases.climb_out_from.is_some()
+                && !climbed
+                && s.reach_m != (0.0, 0.0)
+                && grid
+                    .highest_beside_m(s.x_m, s.y_m, s.dir, (0.0, 0.0), limits.lateral_margin_m)
+                    .is_ok_and(|g| alt_amsl - g >= limits.clearance_m - 1e-9));
+        climbed |= has_clearance;
+        known.push((idx, alt_amsl, ground, [s.x_m, s.y_m], has_clearance));
     }
 
     // Which probes the clearance applies to: all of them, except before the flight has
     // first reached it (climb-out) and after it last holds it (landing).
-    let reached = |k: &(usize, f64, f64, [f64; 2])| k.1 - k.2 >= limits.clearance_m - 1e-9;
+    let reached = |k: &(usize, f64, f64, [f64; 2], bool)| k.4;
     let first = if phases.climb_out_from.is_some() {
         known.iter().position(reached)
     } else {
@@ -327,7 +343,7 @@ pub fn check_probes<P: PartName>(
     let near = |site: Option<[f64; 2]>, at: [f64; 2]| {
         site.is_some_and(|p| (p[0] - at[0]).hypot(p[1] - at[1]) <= phases.site_m)
     };
-    for (j, &(idx, alt, ground, at)) in known.iter().enumerate() {
+    for (j, &(idx, alt, ground, at, _)) in known.iter().enumerate() {
         let climbing = first.is_none_or(|f| j < f);
         let landing = last.is_none_or(|l| j > l);
         if climbing || landing {
