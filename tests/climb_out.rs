@@ -357,13 +357,26 @@ fn a_take_off_heading_into_a_wall_gets_the_headings_that_clear() {
 /// and failed the take-off for losing a clearance it never had.
 #[test]
 fn a_vertical_take_off_beside_a_bank_has_the_clearance_once_it_is_above_it_all_round() {
+    vertical_take_off_beside_a_bank(false);
+    // The same bank to the east: a probe across the track alone (north-south) would
+    // not see it, and so must not decide that the climb has the clearance.
+    vertical_take_off_beside_a_bank(true);
+}
+
+fn vertical_take_off_beside_a_bank(east: bool) {
     let (x0, y0, cell, n) = (X0, Y0, 6.0, 400);
     let start = [x0 + 200.5 * cell, y0 - 200.5 * cell];
     let mut h = vec![500f32; n * n];
     for r in 0..n {
         let y = y0 - (r as f64 + 0.5) * cell;
-        if y > start[1] + 21.0 {
-            for c in 0..n {
+        for c in 0..n {
+            let x = x0 + (c as f64 + 0.5) * cell;
+            let beyond = if east {
+                x > start[0] + 21.0
+            } else {
+                y > start[1] + 21.0
+            };
+            if beyond {
                 h[r * n + c] = 511.0;
             }
         }
@@ -372,7 +385,12 @@ fn a_vertical_take_off_beside_a_bank_has_the_clearance_once_it_is_above_it_all_r
     let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
     let t = Terrain::from_parts(grid, frame);
     let s = at(&t, start[0], start[1]);
-    let east = at(&t, start[0] + 1000.0, start[1] - 200.0);
+    // Away from the bank: south-east, or south-west when the bank is east.
+    let away = if east {
+        at(&t, start[0] - 1000.0, start[1] - 200.0)
+    } else {
+        at(&t, start[0] + 1000.0, start[1] - 200.0)
+    };
     let mut m = Mission::new(Firmware::ArduPilot, mav_type::QUADROTOR);
     m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
     m.items.push(MissionItem::nav(
@@ -385,13 +403,13 @@ fn a_vertical_take_off_beside_a_bank_has_the_clearance_once_it_is_above_it_all_r
     ));
     m.items.push(MissionItem::nav(
         cmd::NAV_LOITER_UNLIM,
-        east.lat_deg,
-        east.lon_deg,
+        away.lat_deg,
+        away.lon_deg,
         60.0,
         AltFrame::Relative,
         [0.0, 0.0, 50.0, f32::NAN],
     ));
-    let mut r = MissionRequest::new(s, east, east, 15.0, 2500.0, VehicleKind::Multirotor);
+    let mut r = MissionRequest::new(s, away, away, 15.0, 2500.0, VehicleKind::Multirotor);
     r.lateral_margin_m = 30.0;
     let a = Aircraft::defaults(VehicleKind::Multirotor);
     let limits = check_limits(&t, &r);
@@ -401,7 +419,9 @@ fn a_vertical_take_off_beside_a_bank_has_the_clearance_once_it_is_above_it_all_r
     // clearance over the margin is 60 - 11 = 49 m, not the 60 m over the start alone.
     let takeoff = &c.parts[0];
     assert!(takeoff.min_clearance_m.unwrap() < 0.0); // on the ground beside the bank
-    let leg = &c.parts[1];
-    let cl = leg.min_clearance_m.unwrap();
-    assert!((cl - 49.0).abs() < 0.5, "{cl}");
+    if !east {
+        // The leg leaves south-east with the bank beside its first metres.
+        let cl = c.parts[1].min_clearance_m.unwrap();
+        assert!((cl - 49.0).abs() < 0.5, "{cl}");
+    }
 }

@@ -320,6 +320,9 @@ pub fn check_probes<P: PartName>(
             || (phases.climb_out_from.is_some()
                 && !climbed
                 && s.reach_m != (0.0, 0.0)
+                // A vertical climb's probe already is the square of the margin round its
+                // point (`flight.rs`): nothing narrower belongs to that point.
+                && s.reach_m != (limits.lateral_margin_m, limits.lateral_margin_m)
                 && grid
                     .highest_beside_m(s.x_m, s.y_m, s.dir, (0.0, 0.0), limits.lateral_margin_m)
                     .is_ok_and(|g| alt_amsl - g >= limits.clearance_m - 1e-9));
