@@ -31,6 +31,73 @@ pub struct TakeoffHeading {
     pub direction: Wgs84,
 }
 
+/// The launch as the take-off sees it: the start, its ground, and how the climb
+/// from it is held against the terrain.
+struct Launch<'a> {
+    g: &'a dyn Ground,
+    start: [f64; 2],
+    home_m: f64,
+    /// Rise over run of the climb at the aircraft's limit.
+    climb: f64,
+    /// The NAV_TAKEOFF's own run to `takeoff_agl`.
+    run_m: f64,
+    step_m: f64,
+    site_m: f64,
+    margin_m: f64,
+    /// The heading asked (unit, local) and how far out the direction point is.
+    asked: [f64; 2],
+    asked_m: f64,
+}
+
+impl<'a> Launch<'a> {
+    /// None when the start's ground is unknown or the direction point is the start.
+    fn of(t: &'a Terrain, r: &MissionRequest) -> Result<Option<Launch<'a>>, MissionError> {
+        let g = t.ground();
+        let (sx, sy) = t.frame.to_local(r.start)?;
+        let (dx, dy) = t.frame.to_local(r.direction)?;
+        let asked_m = (dx - sx).hypot(dy - sy);
+        let Ok(home_m) = g.elevation_m(sx, sy) else {
+            return Ok(None);
+        };
+        if asked_m <= 0.0 {
+            return Ok(None);
+        }
+        let climb = r.aircraft.max_climb_deg.to_radians().tan();
+        Ok(Some(Launch {
+            g,
+            start: [sx, sy],
+            home_m,
+            climb,
+            run_m: r.aircraft.takeoff_agl_m / climb,
+            step_m: (0.5 * g.cell_m()).clamp(1.0, 10.0),
+            site_m: g.cell_m().max(r.lateral_margin_m),
+            margin_m: r.lateral_margin_m,
+            asked: [(dx - sx) / asked_m, (dy - sy) / asked_m],
+            asked_m,
+        }))
+    }
+
+    /// How far along `dir` a climb from the start at the limit stays above the ground,
+    /// probed `step_m` apart, up to [`HORIZON_M`].
+    fn clear_run_m(&self, dir: [f64; 2]) -> f64 {
+        let mut d = self.step_m;
+        while d <= HORIZON_M {
+            let (x, y) = (self.start[0] + dir[0] * d, self.start[1] + dir[1] * d);
+            let ground = if d <= self.site_m {
+                self.g.elevation_m(x, y)
+            } else {
+                self.g
+                    .highest_beside_m(x, y, dir, (self.step_m, 0.0), self.margin_m)
+            };
+            match ground {
+                Ok(h) if h <= self.home_m + d * self.climb => d += self.step_m,
+                _ => return d - self.step_m,
+            }
+        }
+        HORIZON_M
+    }
+}
+
 /// The headings, 5 degrees apart, on which the take-off climb clears the ground,
 /// nearest the request's own heading first. Empty when none does (the start itself is
 /// in a hollow too steep to climb out of at this aircraft's limit).
@@ -38,34 +105,31 @@ pub fn takeoff_headings(
     t: &Terrain,
     r: &MissionRequest,
 ) -> Result<Vec<TakeoffHeading>, MissionError> {
-    let g = t.ground();
-    let a = &r.aircraft;
-    let (sx, sy) = t.frame.to_local(r.start)?;
-    let (dx, dy) = t.frame.to_local(r.direction)?;
-    let Ok(home_m) = g.elevation_m(sx, sy) else {
-        return Ok(Vec::new());
-    };
-    let climb = a.max_climb_deg.to_radians().tan();
-    let run_m = a.takeoff_agl_m / climb;
-    let step_m = (0.5 * g.cell_m()).clamp(1.0, 10.0);
-    let site_m = g.cell_m().max(r.lateral_margin_m);
-    let asked_deg = (dx - sx).atan2(dy - sy).to_degrees().rem_euclid(360.0);
-    let dist_m = (dx - sx).hypot(dy - sy);
+    match Launch::of(t, r)? {
+        Some(l) => headings_from(t, &l),
+        None => Ok(Vec::new()),
+    }
+}
+
+fn headings_from(t: &Terrain, l: &Launch) -> Result<Vec<TakeoffHeading>, MissionError> {
+    let asked_deg = l.asked[0].atan2(l.asked[1]).to_degrees().rem_euclid(360.0);
     let mut out = Vec::new();
     for k in 0..(360.0 / STEP_DEG) as usize {
         let bearing_deg = k as f64 * STEP_DEG;
-        let (e, n) = (
+        let dir = [
             bearing_deg.to_radians().sin(),
             bearing_deg.to_radians().cos(),
-        );
-        let clear_m = clear_run_m(g, [sx, sy], [e, n], home_m, climb, step_m, site_m, r);
-        if clear_m < run_m {
+        ];
+        let clear_m = l.clear_run_m(dir);
+        if clear_m < l.run_m {
             continue;
         }
         // As far out as the one asked, but not past the clear run: the ground is known
         // (and the point valid) all the way there.
-        let d = dist_m.min(clear_m);
-        let direction = t.frame.to_wgs84(sx + e * d, sy + n * d)?;
+        let d = l.asked_m.min(clear_m);
+        let direction = t
+            .frame
+            .to_wgs84(l.start[0] + dir[0] * d, l.start[1] + dir[1] * d)?;
         out.push(TakeoffHeading {
             bearing_deg,
             clear_run_m: clear_m,
@@ -80,35 +144,6 @@ pub fn takeoff_headings(
     Ok(out)
 }
 
-/// How far along `dir` a climb from the start at `climb` (rise over run) stays above
-/// the ground, probed `step_m` apart, up to [`HORIZON_M`].
-#[allow(clippy::too_many_arguments)]
-fn clear_run_m(
-    g: &dyn Ground,
-    start: [f64; 2],
-    dir: [f64; 2],
-    home_m: f64,
-    climb: f64,
-    step_m: f64,
-    site_m: f64,
-    r: &MissionRequest,
-) -> f64 {
-    let mut d = step_m;
-    while d <= HORIZON_M {
-        let (x, y) = (start[0] + dir[0] * d, start[1] + dir[1] * d);
-        let ground = if d <= site_m {
-            g.elevation_m(x, y)
-        } else {
-            g.highest_beside_m(x, y, dir, (step_m, 0.0), r.lateral_margin_m)
-        };
-        match ground {
-            Ok(h) if h <= home_m + d * climb => d += step_m,
-            _ => return d - step_m,
-        }
-    }
-    HORIZON_M
-}
-
 /// What to tell an operator whose fixed-wing take-off heading runs into the ground:
 /// None when the aircraft takes off vertically or the heading asked clears (the
 /// trouble is then elsewhere, and the check says where).
@@ -116,29 +151,18 @@ pub fn takeoff_advice(t: &Terrain, r: &MissionRequest) -> Result<Option<String>,
     if r.aircraft.kind != crate::mission::VehicleKind::FixedWing {
         return Ok(None);
     }
-    let g = t.ground();
-    let (sx, sy) = t.frame.to_local(r.start)?;
-    let (dx, dy) = t.frame.to_local(r.direction)?;
-    let Ok(home_m) = g.elevation_m(sx, sy) else {
+    let Some(l) = Launch::of(t, r)? else {
         return Ok(None);
     };
-    let a = &r.aircraft;
-    let climb = a.max_climb_deg.to_radians().tan();
-    let len = (dx - sx).hypot(dy - sy);
-    if len <= 0.0 {
+    if l.clear_run_m(l.asked) >= l.run_m {
         return Ok(None);
     }
-    let step_m = (0.5 * g.cell_m()).clamp(1.0, 10.0);
-    let site_m = g.cell_m().max(r.lateral_margin_m);
-    let dir = [(dx - sx) / len, (dy - sy) / len];
-    if clear_run_m(g, [sx, sy], dir, home_m, climb, step_m, site_m, r) >= a.takeoff_agl_m / climb {
-        return Ok(None);
-    }
-    let hs = takeoff_headings(t, r)?;
+    let hs = headings_from(t, &l)?;
     Ok(Some(describe_headings(&hs).unwrap_or_else(|| {
         format!(
-            "no take-off heading clears the ground from the start at a {:.0}° climb: move              the start to open, level ground",
-            a.max_climb_deg
+            "no take-off heading clears the ground from the start at a {:.0}° climb: move \
+             the start to open, level ground",
+            r.aircraft.max_climb_deg
         )
     })))
 }
