@@ -172,6 +172,11 @@ pub struct Probe<P> {
     /// reaches, so that consecutive probes' rectangles cover the swept corridor (see
     /// [`MAX_STEP_M`]); zero where the altitude follows the ground along the track.
     pub reach_m: (f64, f64),
+    /// The reach of the point's own footprint: (0, 0) on a track, where `reach_m` only
+    /// covers the corridor swept between probes; the margin either way over a vertical
+    /// climb, whose footprint is the margin's square. Whether the climb-out has the
+    /// clearance is decided on it as well as on `reach_m`.
+    pub own_reach_m: (f64, f64),
     pub part: P,
 }
 
@@ -310,8 +315,8 @@ pub fn check_probes<P: PartName>(
             pr.at_m = Some([s.x_m, s.y_m]);
         }
         pr.max_alt_amsl_m = Some(pr.max_alt_amsl_m.map_or(alt_amsl, |m: f64| m.max(alt_amsl)));
-        // Whether the climb-out has the clearance here, on the ground across the margin
-        // at this very point: a probe's rectangle reaches along the track (more on a
+        // Whether the climb-out has the clearance here, on the ground of this very point
+        // (`own_reach_m`): a probe's rectangle reaches along the track (more on a
         // curve), so it alone would say "not yet" where the aircraft already has it,
         // and a helix that then passes low over a wall on its next turn would still
         // count as climbing out. The clearance holds from the first point that has it
@@ -319,12 +324,9 @@ pub fn check_probes<P: PartName>(
         let has_clearance = alt_amsl - ground >= limits.clearance_m - 1e-9
             || (phases.climb_out_from.is_some()
                 && !climbed
-                && s.reach_m != (0.0, 0.0)
-                // A vertical climb's probe already is the square of the margin round its
-                // point (`flight.rs`): nothing narrower belongs to that point.
-                && s.reach_m != (limits.lateral_margin_m, limits.lateral_margin_m)
+                && s.own_reach_m != s.reach_m
                 && grid
-                    .highest_beside_m(s.x_m, s.y_m, s.dir, (0.0, 0.0), limits.lateral_margin_m)
+                    .highest_beside_m(s.x_m, s.y_m, s.dir, s.own_reach_m, limits.lateral_margin_m)
                     .is_ok_and(|g| alt_amsl - g >= limits.clearance_m - 1e-9));
         climbed |= has_clearance;
         known.push((idx, alt_amsl, ground, [s.x_m, s.y_m], has_clearance));
@@ -594,6 +596,7 @@ pub fn path_probes(
                     if k == 0 { 0.0 } else { reach },
                     if k == last { 0.0 } else { reach },
                 ),
+                own_reach_m: (0.0, 0.0),
                 part: s.part,
             }
         })

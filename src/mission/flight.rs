@@ -759,6 +759,7 @@ impl Flight {
                             dir: p.dir,
                             follows_terrain: agl_route,
                             reach_m: p.reach_m,
+                            own_reach_m: (0.0, 0.0),
                             part: match p.part {
                                 Part::Leg(i) => FlightPart::Leg(first + i),
                                 Part::Turn(i) => FlightPart::Turn(first + i),
@@ -791,6 +792,7 @@ impl Flight {
                                 if j == 0 { 0.0 } else { reach },
                                 if j == k { 0.0 } else { reach },
                             ),
+                            own_reach_m: (0.0, 0.0),
                             part: *part,
                         });
                     }
@@ -819,6 +821,7 @@ impl Flight {
                                 dir: [1.0, 0.0],
                                 follows_terrain: false,
                                 reach_m: (margin_m, margin_m),
+                                own_reach_m: (margin_m, margin_m),
                                 part: *part,
                             });
                             continue;
@@ -834,6 +837,7 @@ impl Flight {
                                 dir,
                                 follows_terrain: false,
                                 reach_m: (0.0, 0.0),
+                                own_reach_m: (0.0, 0.0),
                                 part: *part,
                             });
                         }
@@ -860,6 +864,7 @@ impl Flight {
                                 if j == 0 { 0.0 } else { reach },
                                 if j == k { 0.0 } else { reach },
                             ),
+                            own_reach_m: (0.0, 0.0),
                             part: *part,
                         });
                     }
@@ -894,6 +899,7 @@ impl Flight {
                             dir,
                             follows_terrain: agl_route,
                             reach_m: (reach, reach),
+                            own_reach_m: (0.0, 0.0),
                             part: FlightPart::Loiter(*point),
                         });
                     }
