@@ -9,6 +9,11 @@
 //! - [`rally_positions`]: where along a path to put a rally point every so many metres.
 //! - point-in-polygon and distance helpers the check uses.
 
+use geo::{
+    Contains, ConvexHull, Distance, Euclidean, Intersects, Line, LineString, MultiPoint, Point,
+    Polygon,
+};
+
 /// Fence items both autopilots store, all polygons together: PX4 keeps at most
 /// `DM_KEY_FENCE_POINTS_MAX` = 64 fence items (src/modules/dataman/dataman.h; 16 on
 /// boards built MEMORY_CONSTRAINED), ArduPilot `AC_PolyFence_loader::max_items()` =
@@ -25,37 +30,40 @@ fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
 
-/// The convex hull, counter-clockwise, no three vertices in a line (Andrew's monotone
-/// chain). Fewer than three distinct points give what there is.
+/// A ring of local points as a geo polygon (geo closes it).
+pub fn polygon(ring: &[[f64; 2]]) -> Polygon<f64> {
+    Polygon::new(
+        LineString::from(ring.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>()),
+        Vec::new(),
+    )
+}
+
+fn open_ring(p: &Polygon<f64>) -> Vec<[f64; 2]> {
+    let mut v: Vec<[f64; 2]> = p.exterior().coords().map(|c| [c.x, c.y]).collect();
+    if v.len() > 1 && v.first() == v.last() {
+        v.pop();
+    }
+    v
+}
+
+/// The convex hull (geo's), counter-clockwise from its lowest (x, then y) vertex, no
+/// three vertices in a line. Fewer than three distinct points give what there is.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let mut p: Vec<[f64; 2]> = points
+    let pts: Vec<Point<f64>> = points
         .iter()
-        .copied()
         .filter(|q| q[0].is_finite() && q[1].is_finite())
+        .map(|q| Point::new(q[0], q[1]))
         .collect();
-    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    p.dedup();
-    if p.len() < 3 {
-        return p;
+    let mut hull = open_ring(&MultiPoint::from(pts).convex_hull());
+    if let Some(first) = hull
+        .iter()
+        .enumerate()
+        .min_by(|(_, a), (_, b)| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])))
+        .map(|(i, _)| i)
+    {
+        hull.rotate_left(first);
     }
-    let mut lower: Vec<[f64; 2]> = Vec::new();
-    for &q in &p {
-        while lower.len() >= 2 && cross(lower[lower.len() - 2], lower[lower.len() - 1], q) <= 0.0 {
-            lower.pop();
-        }
-        lower.push(q);
-    }
-    let mut upper: Vec<[f64; 2]> = Vec::new();
-    for &q in p.iter().rev() {
-        while upper.len() >= 2 && cross(upper[upper.len() - 2], upper[upper.len() - 1], q) <= 0.0 {
-            upper.pop();
-        }
-        upper.push(q);
-    }
-    lower.pop();
-    upper.pop();
-    lower.extend(upper);
-    lower
+    hull
 }
 
 /// Where the lines through edges (a0, a1) and (b0, b1) meet; None when parallel.
@@ -141,58 +149,21 @@ pub fn enclosing_polygon(
     hull
 }
 
-/// Whether `p` is inside the polygon (even-odd rule; on an edge counts either way).
+/// Whether `p` is inside the polygon (a point on an edge may count either way).
 pub fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
-    let n = poly.len();
-    let mut c = false;
-    for i in 0..n {
-        let (a, b) = (poly[i], poly[(i + n - 1) % n]);
-        if (a[1] > p[1]) != (b[1] > p[1]) {
-            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
-            if p[0] < x {
-                c = !c;
-            }
-        }
-    }
-    c
+    polygon(poly).contains(&Point::new(p[0], p[1]))
 }
 
 /// Distance from `p` to the polygon's boundary.
 pub fn distance_to_edges(poly: &[[f64; 2]], p: [f64; 2]) -> f64 {
-    let n = poly.len();
-    (0..n)
-        .map(|i| segment_distance(poly[i], poly[(i + 1) % n], p))
-        .fold(f64::INFINITY, f64::min)
-}
-
-fn segment_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+    Euclidean.distance(polygon(poly).exterior(), &Point::new(p[0], p[1]))
 }
 
 /// Whether a segment comes within `margin_m` of the polygon (crosses it, or lies in it,
 /// or passes that close).
 pub fn segment_near(poly: &[[f64; 2]], a: [f64; 2], b: [f64; 2], margin_m: f64) -> bool {
-    if inside(poly, a) || inside(poly, b) {
-        return true;
-    }
-    let n = poly.len();
-    (0..n).any(|i| {
-        let (c, d) = (poly[i], poly[(i + 1) % n]);
-        let crosses = cross(a, b, c).signum() * cross(a, b, d).signum() < 0.0
-            && cross(c, d, a).signum() * cross(c, d, b).signum() < 0.0;
-        crosses
-            || segment_distance(a, b, c) < margin_m
-            || segment_distance(a, b, d) < margin_m
-            || segment_distance(c, d, a) < margin_m
-            || segment_distance(c, d, b) < margin_m
-    })
+    let (zone, seg) = (polygon(poly), Line::new((a[0], a[1]), (b[0], b[1])));
+    zone.intersects(&seg) || Euclidean.distance(&seg, &zone) < margin_m
 }
 
 /// The polygon circumscribed about a circle (holds the whole disc): what the

@@ -16,44 +16,48 @@ use super::{FILE_ROUNDING_M, MissionError, MissionRequest, Terrain};
 use crate::coords::Wgs84;
 use crate::mission::fence::{FencePoint, FencePolygon, Geofence, RallyPoint};
 use crate::mission::fence_plan::{
-    MAX_FENCE_ITEMS, MAX_RALLY_POINTS, circle_polygon, distance_to_edges, enclosing_polygon,
-    inside, point_at, rally_positions, segment_near,
+    MAX_FENCE_ITEMS, MAX_RALLY_POINTS, circle_polygon, enclosing_polygon, point_at, polygon,
+    rally_positions,
 };
 use crate::mission::{AltFrame, Mission};
 use crate::terrain::{ElevationGrid, Ground, NoHeight};
+use geo::{Distance, Euclidean, Point, Polygon};
 
 /// How far above the ceiling a no-fly zone is raised: any height above it would do.
 const NO_FLY_RAISE_M: f64 = 1000.0;
 
-/// The no-fly polygons in local metres.
+/// The no-fly polygons in local metres, as geo polygons (built once: the grid raise
+/// and every ground read of the waypoint step test against them).
 pub(crate) fn no_fly_local(
     t: &Terrain,
     r: &MissionRequest,
-) -> Result<Vec<Vec<[f64; 2]>>, MissionError> {
+) -> Result<Vec<Polygon<f64>>, MissionError> {
     r.no_fly
         .iter()
         .map(|poly| {
-            Ok(t.frame
+            let ring: Vec<[f64; 2]> = t
+                .frame
                 .to_local_many(poly)?
                 .into_iter()
                 .map(|(x, y)| [x, y])
-                .collect())
+                .collect();
+            Ok(polygon(&ring))
         })
         .collect()
 }
 
-/// Whether `p` is inside a zone or within `widen_m` of it.
-fn in_zone(zones: &[Vec<[f64; 2]>], widen_m: f64, p: [f64; 2]) -> bool {
-    zones
-        .iter()
-        .any(|z| inside(z, p) || distance_to_edges(z, p) <= widen_m)
+/// Whether `p` is inside a zone or within `widen_m` of it (geo's distance to a
+/// polygon is 0 inside it).
+fn in_zone(zones: &[Polygon<f64>], widen_m: f64, p: [f64; 2]) -> bool {
+    let p = Point::new(p[0], p[1]);
+    zones.iter().any(|z| Euclidean.distance(z, &p) <= widen_m)
 }
 
 /// A copy of the planner's grid with every cell whose centre is within `widen_m` of
 /// a zone (or in it) raised [`NO_FLY_RAISE_M`] above the ceiling.
 pub(crate) fn raise_no_fly(
     grid: &ElevationGrid,
-    zones: &[Vec<[f64; 2]>],
+    zones: &[Polygon<f64>],
     widen_m: f64,
     ceiling_amsl_m: f64,
 ) -> ElevationGrid {
@@ -77,7 +81,7 @@ pub(crate) fn raise_no_fly(
 /// the waypoint step reads, so that no leg it picks cuts through a zone.
 pub(crate) struct NoFlyGround<'a> {
     pub inner: &'a dyn Ground,
-    pub zones: &'a [Vec<[f64; 2]>],
+    pub zones: &'a [Polygon<f64>],
     pub widen_m: f64,
     pub high_m: f64,
 }
@@ -100,11 +104,11 @@ impl Ground for NoFlyGround<'_> {
     }
 
     fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
-        let n = poly_m.len();
-        let touches = self.zones.iter().any(|z| {
-            z.iter().any(|v| inside(poly_m, *v))
-                || (0..n).any(|i| segment_near(z, poly_m[i], poly_m[(i + 1) % n], self.widen_m))
-        });
+        let query = polygon(poly_m);
+        let touches = self
+            .zones
+            .iter()
+            .any(|z| Euclidean.distance(z, &query) <= self.widen_m);
         if touches {
             Ok(self.high_m)
         } else {
