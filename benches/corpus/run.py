@@ -218,8 +218,12 @@ def main() -> None:
     summary = summarize(runs, ompl, [s.name for s in specs])
     summary.update(label=args.label, commit=version,
                    command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]))
-    (results_dir / f"{args.label}-summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (results_dir / f"{args.label}-summary.md").write_text(markdown(summary))
+    write_summary(results_dir, args.label, summary)
+
+
+def write_summary(results_dir: Path, label: str, summary: dict) -> None:
+    (results_dir / f"{label}-summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (results_dir / f"{label}-summary.md").write_text(markdown(summary))
     print(markdown(summary))
 
 
@@ -244,10 +248,7 @@ def merge(args) -> None:
     summary = summarize(runs, ompl, specs)
     summary.update(label=args.label, commit=", ".join(str(s["commit"]) for s in sources),
                    command=command, merged_from=sources)
-    results_dir = HERE / "results"
-    (results_dir / f"{args.label}-summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (results_dir / f"{args.label}-summary.md").write_text(markdown(summary))
-    print(markdown(summary))
+    write_summary(HERE / "results", args.label, summary)
 
 
 def summarize(runs: list[dict], ompl: dict, spec_names: list[str]) -> dict:
