@@ -33,9 +33,10 @@
 //! and compares it, so a vehicle that does not hold the list is never reported as
 //! holding it.
 //!
-//! A transfer gives up when nothing at all was heard from the vehicle for
-//! `max_silent_retries + 1` initial step timeouts and as many timeouts in a row (the
-//! vehicle stopped answering), or
+//! A transfer gives up when nothing at all was heard from the vehicle (not even a
+//! heartbeat) for `max_silent_retries + 1` initial step timeouts, at least 3 s, and
+//! for more than `max_silent_retries` timeouts since it was last heard (the vehicle
+//! stopped answering), or
 //! when one step took `max_step_attempts` (25) tries while the vehicle is still heard
 //! (heartbeats, other answers): with 30 % loss each way a step then fails with
 //! probability about 0.51^25, which keeps a 200-item upload-and-verify reliable.
@@ -103,6 +104,9 @@ impl std::fmt::Display for MissionList {
     }
 }
 
+/// Three periods of MAVLink's 1 Hz heartbeat.
+const MIN_SILENCE_LIMIT: Duration = Duration::from_secs(3);
+
 /// Retry policy of a transfer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Timing {
@@ -134,10 +138,14 @@ impl Default for Timing {
 }
 
 impl Timing {
-    /// How long the vehicle may stay silent before the transfer gives up.
+    /// How long the vehicle may stay silent before the transfer gives up: at least
+    /// three of its 1 Hz heartbeat periods, so a short step timeout on a lossy link
+    /// does not give up on a live vehicle because one heartbeat and a few answers
+    /// were lost.
     pub fn silence_limit(&self) -> Duration {
         self.step_timeout
             .saturating_mul(self.max_silent_retries.saturating_add(1))
+            .max(MIN_SILENCE_LIMIT)
     }
 }
 
@@ -650,6 +658,9 @@ impl Transfer {
             return;
         }
         self.last_heard = self.last_heard.max(now);
+        // "In a row" means since the vehicle was last heard: silent timeouts of a
+        // step the vehicle then answered must not count towards giving up later.
+        self.silent_retries = 0;
         let list = self.list.mav_type();
         let for_me = |ts: u8, tc: u8, mt: MavMissionType| {
             (ts == self.me.system || ts == 0) && (tc == self.me.component || tc == 0) && mt == list

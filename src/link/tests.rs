@@ -798,3 +798,73 @@ fn a_slow_link_gets_a_longer_step_timeout_and_still_no_needless_resends() {
         assert!((790.0..=810.0).contains(&rtt), "{fw:?}: measured {rtt} ms");
     }
 }
+
+/// A 20-item upload at a 150 ms initial step timeout in which the first copy of
+/// items 0..12 is lost (one silent timeout each, then the vehicle answers) and, once
+/// the last item has gone, the vehicle's next `lost_after_last` messages (its ACK,
+/// heartbeats, its answers to the re-sent last item) are lost too.
+fn upload_with_silence_at_the_end(
+    fw: Firmware,
+    timing: Timing,
+    lost_after_last: u32,
+) -> (usize, Result<Outcome, ProtocolError>) {
+    use crate::sim::{Direction, Fate};
+    use std::collections::HashSet;
+    let now = Instant::now();
+    let wire = mission(fw, 20, AltFrame::Relative).to_wire_items();
+    let last = wire.len() as u16 - 1;
+    let t = Transfer::new(Operation::Upload(wire.clone()), GCS, VEHICLE, timing, now);
+    let mut net = SimNet::new(now, t, GCS, vec![vehicle(fw, now)], FaultConfig::default());
+    let mut lost_once = HashSet::new();
+    let mut last_sent = false;
+    let mut to_lose = lost_after_last;
+    net.set_schedule(move |dir, m| match (dir, m) {
+        (Direction::Up, MavMessage::MISSION_ITEM_INT(i)) => {
+            last_sent |= i.seq == last;
+            if i.seq <= 12 && lost_once.insert(i.seq) {
+                Fate::Drop
+            } else {
+                Fate::Deliver
+            }
+        }
+        (Direction::Down(_), _) if last_sent && to_lose > 0 => {
+            to_lose -= 1;
+            Fate::Drop
+        }
+        _ => Fate::Deliver,
+    });
+    (wire.len(), run(&mut net))
+}
+
+#[test]
+fn silent_timeouts_of_earlier_steps_do_not_count_towards_giving_up() {
+    // CI failure of 7bcdc30: at 30 % loss a PX4 upload gave up on the final ACK after
+    // 3 tries, because the silent timeouts of earlier steps, each followed by an
+    // answer, had been counted as "in a row". Twelve lost messages after the last
+    // item are about 3 s of silence with 6 timeouts in it, fewer than the 10 allowed.
+    let timing = Timing {
+        step_timeout: Duration::from_millis(150),
+        max_silent_retries: 10,
+        ..Timing::default()
+    };
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        let (n, r) = upload_with_silence_at_the_end(fw, timing, 12);
+        assert_eq!(r, Ok(Outcome::Uploaded { count: n }), "{fw:?}");
+    }
+}
+
+#[test]
+fn a_short_step_timeout_does_not_give_up_between_two_heartbeats() {
+    // A 150 ms step timeout alone would allow 0.9 s of silence: less than the
+    // vehicle's heartbeat period, so one lost heartbeat and a few lost answers
+    // (eight messages here, about 1.5 s) would end a transfer with a live vehicle.
+    let timing = Timing {
+        step_timeout: Duration::from_millis(150),
+        ..Timing::default()
+    };
+    assert!(timing.silence_limit() >= Duration::from_secs(3));
+    for fw in [Firmware::Px4, Firmware::ArduPilot] {
+        let (n, r) = upload_with_silence_at_the_end(fw, timing, 8);
+        assert_eq!(r, Ok(Outcome::Uploaded { count: n }), "{fw:?}");
+    }
+}
