@@ -425,3 +425,74 @@ fn vertical_take_off_beside_a_bank(east: bool) {
         assert!((cl - 49.0).abs() < 0.5, "{cl}");
     }
 }
+
+/// A 500 m plain with a gully 150 m deep across the take-off line, 90 to 240 m north of
+/// the start (five 30 m cells).
+fn gully_terrain() -> Terrain {
+    let mut h = vec![500f32; N * N];
+    for r in 0..N {
+        let y = Y0 - (r as f64 + 0.5) * CELL;
+        let d = y - START[1];
+        if (90.0..=240.0).contains(&d) {
+            for c in 0..N {
+                h[r * N + c] = 350.0;
+            }
+        }
+    }
+    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    Terrain::from_parts(grid, frame)
+}
+
+#[test]
+fn a_take_off_below_the_clearance_over_a_gully_is_a_launch_not_a_lost_clearance() {
+    // Found on the corpus (everest-08, everest-12, exploradores-01: refused by 0.4 to
+    // 1.4 m): a take-off to 60 m, below the clearance by design, over falling ground
+    // is for a moment the clearance above the ground, and the check then held the
+    // rest of the take-off to it. By hand: at 12° the take-off line is at
+    // 500 + d tan 12° (60 m at d = 282 m); over the gully's middle (d = 165 m) that is
+    // 535 m, 185 m above its 350 m floor (the 150 m clearance); past it, at d = 270 m,
+    // 557 m over the plain: 57 m. Then a climb at 11° to a waypoint 3 km on reaches
+    // the clearance (d = 282 + 90 / tan 11° = 745 m) and keeps it.
+    let t = gully_terrain();
+    let s = at(&t, START[0], START[1]);
+    let far = at(&t, START[0], START[1] + 282.0 + 3000.0);
+    let top_alt = 60.0 + 3000.0 * 11f64.to_radians().tan();
+    let mut m = Mission::new(Firmware::ArduPilot, mav_type::FIXED_WING);
+    m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_TAKEOFF,
+        s.lat_deg,
+        s.lon_deg,
+        60.0,
+        AltFrame::Relative,
+        [15.0, 0.0, 0.0, f32::NAN],
+    ));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_LOITER_UNLIM,
+        far.lat_deg,
+        far.lon_deg,
+        top_alt,
+        AltFrame::Relative,
+        [0.0, 0.0, 0.0, f32::NAN],
+    ));
+    let mut r = MissionRequest::new(s, far, far, 150.0, 2500.0, VehicleKind::FixedWing);
+    r.lateral_margin_m = 30.0;
+    let a = Aircraft::defaults(VehicleKind::FixedWing);
+    let limits = check_limits(&t, &r);
+    let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+    assert!(c.ok(), "{:?}", c.problems);
+
+    // The same gully under a take-off to 600 m (above the clearance): it has the
+    // clearance over the gully, and the check holds the rest of its climb to it.
+    let mut high = m.clone();
+    high.items[0].alt_m = 600.0;
+    high.items[1].alt_m = 600.0;
+    let c = check_mission(&high, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+    let p = c
+        .problems
+        .iter()
+        .find(|p| p.kind == ProblemKind::BelowClearance)
+        .unwrap_or_else(|| panic!("{:?}", c.problems));
+    assert!(p.message.starts_with("takeoff at item 0"), "{}", p.message);
+}

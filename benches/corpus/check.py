@@ -320,9 +320,24 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
         centre = ground[:, offs.size // 2]
         worst_ground = np.where(near, centre, worst_ground)
     agl_all = samples[:, 2] - worst_ground
+    # A take-off to less than the clearance above home is below the clearance by design:
+    # over falling ground it can be the clearance above the ground for a moment, which
+    # does not start the route's rule. The take-off line is the samples on the segment
+    # from home to the NAV_TAKEOFF point (the turn after it is the route's).
+    launch_end = 0
+    if fixed_wing and len(pos) > 1 and alts[1] - alts[0] < clearance:
+        a, b = xy[0], xy[1]
+        length = float(np.hypot(*(b - a)))
+        if length > 0:
+            u = (b - a) / length
+            rel = samples[:, :2] - a
+            along = rel @ u
+            off = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+            on_line = (along <= length + 1e-6) & (off < 0.01)
+            launch_end = int(np.argmin(on_line)) if not on_line.all() else len(on_line)
     # The climb-out: above the ground until it first has the clearance, then the route's rule.
     climb = agl_all[:climb_end]
-    reached = np.nonzero(climb >= clearance)[0]
+    reached = np.nonzero(climb[launch_end:] >= clearance)[0] + launch_end
     low_end = int(reached[0]) if len(reached) else climb_end
     climbout_min_agl = float(climb[:low_end].min()) if low_end > 0 else None
     agl = agl_all[low_end:]

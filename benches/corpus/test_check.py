@@ -137,6 +137,53 @@ def test_check_on_a_flat_dem() -> None:
         assert abs(r["margin_m"] + 20.0) < 1e-3
 
 
+def test_take_off_below_the_clearance_over_a_gully() -> None:
+    # A 500 m plain, 30 m cells, with a gully of 350 m from 90 to 240 m east of home.
+    # Take-off east to 60 m relative at 12 deg: the line is at 500 + d tan 12 deg (the top
+    # at d = 282.3 m); over the gully's middle it is 185 m above the floor, more than
+    # the 150 m clearance, and past it (d = 270 m) 57 m above the plain. Then a climb at
+    # 11 deg to 2700 m on reaches the clearance at d = 282 + 90 / tan 11 deg = 745 m and ends
+    # 60 + 2700 tan 11 deg - 0 = 584.8 m above the plain: the route's lowest point is
+    # where it first has the clearance, 150 m.
+    with tempfile.TemporaryDirectory() as t:
+        tmp = Path(t)
+        cell = 30.0
+        x0, y0 = 500000.0, 4000000.0
+        home = (x0 + 75.0, y0 - 135.0)
+        rows = [[350.0 if 90.0 <= (x0 + (c + 0.5) * cell - home[0]) <= 240.0 else 500.0
+                 for c in range(120)] for _ in range(10)]
+        tif = synthetic_dem(tmp, rows, cell)
+        h, info = demgrid.read_native(tif)
+        gt = info["geoTransform"]
+        grid = demgrid.MetricGrid("synthetic", tif, "EPSG:32611", gt[0], gt[3], cell, h)
+        native = check.NativeDem(tif)
+        native.cell_m = cell
+        top = 60.0 / math.tan(math.radians(12.0))
+        end_alt = 60.0 + 2700.0 * math.tan(math.radians(11.0))
+        ll = grid.to_wgs84(np.array([home, (home[0] + top, home[1]),
+                                     (home[0] + top + 2700.0, home[1])]))
+        wpl = tmp / "m.waypoints"
+        wpl.write_text("QGC WPL 110\n"
+                       f"0\t1\t0\t16\t0\t0\t0\t0\t{ll[0,1]:.8f}\t{ll[0,0]:.8f}\t500.0\t1\n"
+                       f"1\t0\t3\t22\t15\t0\t0\t0\t{ll[1,1]:.8f}\t{ll[1,0]:.8f}\t60.0\t1\n"
+                       f"2\t0\t3\t16\t0\t0\t0\t0\t{ll[2,1]:.8f}\t{ll[2,0]:.8f}\t{end_alt:.3f}\t1\n")
+        r = check.check_mission(wpl, grid, native, clearance=150.0, ceiling=3000.0,
+                                turn_radius=100.0, lateral_margin=0.0, fixed_wing=True,
+                                start_z=500.0)
+        assert r["margin_m"] > -0.5, r
+        assert abs(r["min_clearance_m"] - 150.0) < 1.0, r
+        assert 0.0 <= r["climbout_min_agl_m"] < 60.0, r
+        # The same take-off to 600 m relative (above the clearance) is held to it once it
+        # has it over the gully: 57 m over the plain past it, 93 m short.
+        wpl.write_text("QGC WPL 110\n"
+                       f"0\t1\t0\t16\t0\t0\t0\t0\t{ll[0,1]:.8f}\t{ll[0,0]:.8f}\t500.0\t1\n"
+                       f"1\t0\t3\t22\t15\t0\t0\t0\t{ll[2,1]:.8f}\t{ll[2,0]:.8f}\t600.0\t1\n")
+        r = check.check_mission(wpl, grid, native, clearance=150.0, ceiling=3000.0,
+                                turn_radius=100.0, lateral_margin=0.0, fixed_wing=True,
+                                start_z=500.0)
+        assert r["margin_m"] < -80.0, r
+
+
 if __name__ == "__main__":
     n = 0
     for name, f in list(globals().items()):

@@ -193,6 +193,10 @@ pub struct GroundPhases {
     pub climb_out_from: Option<[f64; 2]>,
     pub landing_at: Option<[f64; 2]>,
     pub site_m: f64,
+    /// How many probes at the start of the stream are a launch that is below the
+    /// clearance by design (a take-off to less than the clearance above its start):
+    /// the climb-out can have the clearance only after them.
+    pub launch_probes: usize,
 }
 
 /// The per-sample requirements over an ordered stream of probes: known ground, finite
@@ -221,7 +225,7 @@ pub fn check_probes<P: PartName>(
     // (part, altitude AMSL, ground, position, has the clearance)
     let mut known: Vec<(usize, f64, f64, [f64; 2], bool)> = Vec::new();
     let mut climbed = false;
-    for s in probes {
+    for (n, s) in probes.iter().enumerate() {
         let idx = match parts.iter().position(|p| p.part == s.part) {
             Some(i) => i,
             None => {
@@ -321,13 +325,21 @@ pub fn check_probes<P: PartName>(
         // and a helix that then passes low over a wall on its next turn would still
         // count as climbing out. The clearance holds from the first point that has it
         // on either measure.
-        let has_clearance = alt_amsl - ground >= limits.clearance_m - 1e-9
-            || (phases.climb_out_from.is_some()
-                && !climbed
-                && s.own_reach_m != s.reach_m
-                && grid
-                    .highest_beside_m(s.x_m, s.y_m, s.dir, s.own_reach_m, limits.lateral_margin_m)
-                    .is_ok_and(|g| alt_amsl - g >= limits.clearance_m - 1e-9));
+        let launching = n < phases.launch_probes;
+        let has_clearance = !launching
+            && (alt_amsl - ground >= limits.clearance_m - 1e-9
+                || (phases.climb_out_from.is_some()
+                    && !climbed
+                    && s.own_reach_m != s.reach_m
+                    && grid
+                        .highest_beside_m(
+                            s.x_m,
+                            s.y_m,
+                            s.dir,
+                            s.own_reach_m,
+                            limits.lateral_margin_m,
+                        )
+                        .is_ok_and(|g| alt_amsl - g >= limits.clearance_m - 1e-9)));
         climbed |= has_clearance;
         known.push((idx, alt_amsl, ground, [s.x_m, s.y_m], has_clearance));
     }

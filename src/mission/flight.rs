@@ -173,6 +173,8 @@ pub struct Flight {
     /// A fixed wing's take-off line: its heading, its length and the flown point at its
     /// top, where the turn onto the route must fit.
     pub takeoff_line: Option<([f64; 2], f64, usize)>,
+    /// How far the take-off item climbs above where the aircraft starts.
+    pub takeoff_rise_m: Option<f64>,
 }
 
 fn unit(v: [f64; 2]) -> Option<[f64; 2]> {
@@ -295,6 +297,7 @@ pub fn build_flight(
         problems: Vec::new(),
         fixed_wing,
         takeoff_line: None,
+        takeoff_rise_m: None,
     };
     // Positions and altitudes (flight mode) of the positional items, "here" resolved.
     let mut resolved: Vec<(usize, [f64; 2], f64)> = Vec::new();
@@ -377,6 +380,7 @@ pub fn build_flight(
                     start_alt - alt
                 ));
             }
+            f.takeoff_rise_m = Some(alt - start_alt);
             let part = FlightPart::Takeoff(k);
             if fixed_wing && it.command == cmd::NAV_TAKEOFF {
                 let at = (it.lat_e7 != 0 || it.lon_e7 != 0).then_some(xy);
@@ -1026,19 +1030,27 @@ pub fn check_flight(
             }
         }
     }
+    let probes = f.probes(step_of(grid, limits), limits.lateral_margin_m);
+    // A take-off to less than the clearance above its start is below the clearance by
+    // design all the way: over falling ground it can be the clearance above the ground
+    // for a moment, which does not make the rest of it a flight that lost it.
+    let launch_probes = if f.takeoff_rise_m.is_some_and(|r| r < limits.clearance_m) {
+        probes
+            .iter()
+            .take_while(|p| matches!(p.part, FlightPart::Takeoff(_)))
+            .count()
+    } else {
+        0
+    };
     let phases = GroundPhases {
         climb_out_from: f.launch_m,
         landing_at: f.touchdown_m,
         // The field or runway is as wide as the corridor the check looks across: ground
         // within the lateral margin of the launch or touch-down point is that field.
         site_m: grid.cell_m().max(limits.lateral_margin_m),
+        launch_probes,
     };
-    let mut r = check_probes(
-        &f.probes(step_of(grid, limits), limits.lateral_margin_m),
-        grid,
-        limits,
-        &phases,
-    );
+    let mut r = check_probes(&probes, grid, limits, &phases);
     problems.append(&mut r.problems);
     for p in &problems {
         if let Some(pr) = r.parts.iter_mut().find(|q| q.part == p.part) {
