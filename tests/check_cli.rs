@@ -294,7 +294,7 @@ fn a_fixed_wing_takeoff_climbing_1600_m_toward_the_ridge_fails_with_place_and_nu
         .as_array()
         .unwrap()
         .iter()
-        .find(|p| p["kind"] == "below_clearance")
+        .find(|p| p["kind"] == "hits_terrain")
         .unwrap_or_else(|| panic!("{v}"));
     let msg = p["message"].as_str().unwrap();
     assert!(msg.starts_with("takeoff at item 0"), "{msg}");
@@ -320,12 +320,12 @@ fn a_fixed_wing_takeoff_climbing_1600_m_toward_the_ridge_fails_with_place_and_nu
     assert!((Y0 - y - 3000.0).abs() < 1.0, "at y = {}", Y0 - y);
 }
 
-/// A climb-out helix that has the clearance on one side of its circle and passes 25 m
-/// over the valley wall on the next turn fails: from the first point with the
-/// clearance, the clearance holds. Found by the corpus's independent check
-/// (benches/corpus/check.py), which measured 26 m there after 90 m earlier; the check
-/// had measured "has the clearance" only over each probe's along-track rectangle,
-/// which on a curve reaches further and said "not yet" until past the wall.
+/// A climb-out helix that passes 25 m over the valley wall on its next turn, 671 m
+/// from the launch, fails: there the climb-out needs 0.24 x 671 tan 12° = 34.2 m.
+/// Found by the corpus's independent check (benches/corpus/check.py), which measured
+/// 26 m there after 90 m earlier; the check then started the clearance where the
+/// climb first had it, and had measured that only over each probe's along-track
+/// rectangle, which on a curve reaches further and said "not yet" until past the wall.
 #[test]
 fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -347,8 +347,24 @@ fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_ne!(out.status.code(), Some(0), "{stdout}");
     assert!(
-        stdout.contains("helix at item 2: the loiter-to-altitude helix passes")
-            && stdout.contains("below the 90.0 m clearance"),
+        stdout.contains("helix at item 2: the loiter-to-altitude helix passes 25.0 m above"),
         "{stdout}"
+    );
+    // "... 671 m from the launch, below the 34.3 m the climb-out needs there": the
+    // height needed is 0.24 tan 12° of the distance.
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("the climb-out needs there"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    let num = |before: &str| -> f64 {
+        let head = line.split(before).next().unwrap();
+        head.rsplit(' ').next().unwrap().parse().unwrap()
+    };
+    let (from_m, need_m) = (num(" m from the launch"), num(" m the climb-out needs"));
+    assert!((from_m - 671.0).abs() < 5.0, "{line}");
+    let by_hand = 0.24 * 12f64.to_radians().tan() * from_m;
+    assert!(
+        (need_m - by_hand).abs() < 0.6,
+        "{line}: by hand {by_hand:.1}"
     );
 }

@@ -87,19 +87,27 @@ fn a_takeoff_climbing_into_the_ridge_is_refused_with_the_place_and_numbers() {
     let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
     assert!(!c.ok());
     // At 12° the climb is 2000 tan 12° = 425 m above the plain at the ridge's foot,
-    // 275 m below its 700 m crest (less by the 45 m half-thickness beyond it).
+    // 275 m below its 700 m crest (less by the 45 m half-thickness beyond it). That
+    // is on the climb-out (2 km from the launch, where it needs 0.24 x 2000 tan 12° =
+    // 102 m), in the ground.
     let p = c
         .problems
         .iter()
-        .find(|p| p.kind == ProblemKind::BelowClearance)
-        .expect("a clearance problem");
+        .find(|p| p.kind == ProblemKind::HitsTerrain)
+        .unwrap_or_else(|| panic!("{:?}", c.problems));
     assert!(p.message.starts_with("takeoff at item 0"), "{}", p.message);
-    let worst = c.min_clearance_m.unwrap();
-    let foot = 500.0 + (2000.0 - 45.0) * 12f64.to_radians().tan() - 1200.0;
-    let top = 500.0 + (2000.0 + 45.0) * 12f64.to_radians().tan() - 1200.0;
+    let below: f64 = p
+        .message
+        .split(" passes ")
+        .nth(1)
+        .and_then(|m| m.split(" m below").next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{}", p.message));
+    let foot = 1200.0 - 500.0 - (2000.0 - 45.0) * 12f64.to_radians().tan();
+    let top = 1200.0 - 500.0 - (2000.0 + 45.0) * 12f64.to_radians().tan();
     assert!(
-        worst < foot + 30.0 && worst > top - 30.0,
-        "{worst} not in {top}..{foot}"
+        below > top - 30.0 && below < foot + 30.0,
+        "{below} not in {top}..{foot}"
     );
     let place = t.frame.to_local(p.at.unwrap()).unwrap();
     assert!((place.1 - RIDGE_Y).abs() < 100.0, "{place:?}");
@@ -445,15 +453,16 @@ fn gully_terrain() -> Terrain {
 }
 
 #[test]
-fn a_take_off_below_the_clearance_over_a_gully_is_a_launch_not_a_lost_clearance() {
+fn a_climb_out_over_a_gully_does_not_start_the_clearance_there() {
     // Found on the corpus (everest-08, everest-12, exploradores-01: refused by 0.4 to
-    // 1.4 m): a take-off to 60 m, below the clearance by design, over falling ground
-    // is for a moment the clearance above the ground, and the check then held the
-    // rest of the take-off to it. By hand: at 12° the take-off line is at
-    // 500 + d tan 12° (60 m at d = 282 m); over the gully's middle (d = 165 m) that is
-    // 535 m, 185 m above its 350 m floor (the 150 m clearance); past it, at d = 270 m,
-    // 557 m over the plain: 57 m. Then a climb at 11° to a waypoint 3 km on reaches
-    // the clearance (d = 282 + 90 / tan 11° = 745 m) and keeps it.
+    // 1.4 m): a take-off over falling ground is for a moment the clearance above the
+    // ground, and a check that starts the clearance there held the rest of the climb
+    // to it. By hand: at 12° the take-off line is at 500 + d tan 12° (60 m at
+    // d = 282 m); over the gully's middle (d = 165 m) that is 535 m, 185 m above its
+    // 350 m floor (the 150 m clearance); past it, at d = 270 m, 557 m over the plain:
+    // 57 m, where the climb-out needs 0.24 x 270 tan 12° = 14 m. Then a climb at 11°
+    // to a waypoint 3 km on is 577 m above the plain where the clearance starts to
+    // hold (150 / (0.24 tan 12°) = 2941 m from the launch).
     let t = gully_terrain();
     let s = at(&t, START[0], START[1]);
     let far = at(&t, START[0], START[1] + 282.0 + 3000.0);
@@ -482,17 +491,76 @@ fn a_take_off_below_the_clearance_over_a_gully_is_a_launch_not_a_lost_clearance(
     let limits = check_limits(&t, &r);
     let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
     assert!(c.ok(), "{:?}", c.problems);
+}
 
-    // The same gully under a take-off to 600 m (above the clearance): it has the
-    // clearance over the gully, and the check holds the rest of its climb to it.
-    let mut high = m.clone();
-    high.items[0].alt_m = 600.0;
-    high.items[1].alt_m = 600.0;
-    let c = check_mission(&high, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
-    let p = c
-        .problems
-        .iter()
-        .find(|p| p.kind == ProblemKind::BelowClearance)
-        .unwrap_or_else(|| panic!("{:?}", c.problems));
-    assert!(p.message.starts_with("takeoff at item 0"), "{}", p.message);
+/// The plain with a ridge three cells thick across the take-off line, `top_m` high,
+/// its middle 1500 m north of the start.
+fn ridge_at_1500(top_m: f32) -> Terrain {
+    let mut h = vec![500f32; N * N];
+    for r in 0..N {
+        let y = Y0 - (r as f64 + 0.5) * CELL;
+        if (y - (START[1] + 1500.0)).abs() < 1.5 * CELL {
+            for c in 0..N {
+                h[r * N + c] = top_m;
+            }
+        }
+    }
+    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    Terrain::from_parts(grid, frame)
+}
+
+#[test]
+fn on_the_climb_out_the_height_needed_grows_with_the_distance_from_the_launch() {
+    // A take-off at 12° to 600 m, straight north over a ridge 1500 m out. By hand: the
+    // climb-out needs 0.24 x tan 12° = 0.051 m per metre flown (the 150 m clearance
+    // from 2941 m on); at the ridge's near edge (1455 m) the climb is at
+    // 500 + 1455 tan 12° = 809 m and needs 74 m, at its far edge (1545 m) 828 m and
+    // 79 m. A 700 m ridge leaves 109 m or more: it passes, although that is below the
+    // 150 m clearance. A 780 m ridge leaves about 29 to 48 m: refused, by the climb-out
+    // rule, with the distance and the height needed.
+    let s_xy = START;
+    for (top, ok) in [(700f32, true), (780f32, false)] {
+        let t = ridge_at_1500(top);
+        let s = at(&t, s_xy[0], s_xy[1]);
+        let far = at(&t, s_xy[0], s_xy[1] + 5000.0);
+        let mut m = Mission::new(Firmware::ArduPilot, mav_type::FIXED_WING);
+        m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
+        m.items.push(MissionItem::nav(
+            cmd::NAV_TAKEOFF,
+            s.lat_deg,
+            s.lon_deg,
+            600.0,
+            AltFrame::Relative,
+            [15.0, 0.0, 0.0, f32::NAN],
+        ));
+        m.items.push(MissionItem::nav(
+            cmd::NAV_LOITER_UNLIM,
+            far.lat_deg,
+            far.lon_deg,
+            600.0,
+            AltFrame::Relative,
+            [0.0, 0.0, 0.0, f32::NAN],
+        ));
+        let mut r = MissionRequest::new(s, far, far, 150.0, 2500.0, VehicleKind::FixedWing);
+        r.lateral_margin_m = 30.0;
+        let a = Aircraft::defaults(VehicleKind::FixedWing);
+        let limits = check_limits(&t, &r);
+        let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+        assert_eq!(c.ok(), ok, "ridge {top}: {:?}", c.problems);
+        if !ok {
+            let p = c
+                .problems
+                .iter()
+                .find(|p| p.kind == ProblemKind::BelowClearance)
+                .unwrap_or_else(|| panic!("{:?}", c.problems));
+            assert!(
+                p.message.starts_with("takeoff at item 0") && p.message.contains("climb-out needs"),
+                "{}",
+                p.message
+            );
+            let place = t.frame.to_local(p.at.unwrap()).unwrap();
+            assert!((place.1 - (s_xy[1] + 1500.0)).abs() < 100.0, "{place:?}");
+        }
+    }
 }

@@ -33,6 +33,9 @@ import numpy as np
 
 import demgrid
 
+# The share of a fixed wing's climb gradient by which the clearance it needs grows on
+# its climb-out (PANS-OPS: 0.8 % for a 3.3 % design gradient; TERPS: 48 of 200 ft/NM).
+CLIMB_OUT_SHARE = 0.24
 POSITIONAL = {16, 17, 18, 19, 21, 22, 31}  # WAYPOINT, LOITER_*, LAND, TAKEOFF, LOITER_TO_ALT
 
 
@@ -227,9 +230,11 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
     A fixed wing's climb-out is flown as it is written: from home (on the ground) along
     the take-off line to the NAV_TAKEOFF point, on through any waypoints before a
     NAV_LOITER_TO_ALT, round that helix (climbing at `max_climb_deg`, the aircraft's
-    limit) and out on the tangent towards the next waypoint. Until the climb-out first
-    has the clearance it must only stay above the ground (`climbout_min_agl_m` >= 0);
-    from then on, and for the whole route, the clearance holds.
+    limit) and out on the tangent towards the next waypoint. On the climb-out the height
+    it needs above the ground grows with the distance flown from home at a quarter of
+    the climb gradient (`climbout_margin_m` >= 0 says it has it), and from where that
+    reaches the clearance, for the whole route, the clearance holds. (A multirotor:
+    above the ground until it first has the clearance.)
     """
     items = read_wpl(wpl)
     home = items[0]
@@ -320,26 +325,33 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
         centre = ground[:, offs.size // 2]
         worst_ground = np.where(near, centre, worst_ground)
     agl_all = samples[:, 2] - worst_ground
-    # A take-off to less than the clearance above home is below the clearance by design:
-    # over falling ground it can be the clearance above the ground for a moment, which
-    # does not start the route's rule. The take-off line is the samples on the segment
-    # from home to the NAV_TAKEOFF point (the turn after it is the route's).
-    launch_end = 0
-    if fixed_wing and len(pos) > 1 and alts[1] - alts[0] < clearance:
-        a, b = xy[0], xy[1]
-        length = float(np.hypot(*(b - a)))
-        if length > 0:
-            u = (b - a) / length
-            rel = samples[:, :2] - a
-            along = rel @ u
-            off = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
-            on_line = (along <= length + 1e-6) & (off < 0.01)
-            launch_end = int(np.argmin(on_line)) if not on_line.all() else len(on_line)
-    # The climb-out: above the ground until it first has the clearance, then the route's rule.
-    climb = agl_all[:climb_end]
-    reached = np.nonzero(climb[launch_end:] >= clearance)[0] + launch_end
-    low_end = int(reached[0]) if len(reached) else climb_end
-    climbout_min_agl = float(climb[:low_end].min()) if low_end > 0 else None
+    # A fixed wing's climb-out, as departures are designed (PANS-OPS, TERPS): the height
+    # it needs above the ground grows with the horizontal distance flown from home at
+    # CLIMB_OUT_SHARE of its climb gradient, and the clearance holds from where that
+    # reaches it. A multirotor climbs vertically: above the ground until it first has
+    # the clearance (its climb-out samples end at climb_end).
+    flown = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(samples[:, 0]),
+                                                      np.diff(samples[:, 1])))])
+    climbout_margin = None
+    if fixed_wing:
+        gradient = CLIMB_OUT_SHARE * math.tan(math.radians(max_climb_deg))
+        low_end = int(np.searchsorted(flown, clearance / gradient))
+        need = gradient * flown[:low_end]
+        # On the launch site only the ground under the track counts, and only above it.
+        off_site = np.hypot(samples[:low_end, 0] - xy[0][0],
+                            samples[:low_end, 1] - xy[0][1]) > max(native.cell_m, lateral_margin)
+        climb = agl_all[:low_end]
+        margins = np.where(off_site, climb - gradient * flown[:low_end],
+                           np.where(climb < 0, climb, np.inf))
+        climbout_margin = float(margins.min()) if low_end > 0 else None
+        if climbout_margin is not None and math.isinf(climbout_margin):
+            climbout_margin = None
+    else:
+        climb = agl_all[:climb_end]
+        reached = np.nonzero(climb >= clearance)[0]
+        low_end = int(reached[0]) if len(reached) else climb_end
+        climbout_margin = float(climb[:low_end].min()) if low_end > 0 else None
+    low_end = min(low_end, len(agl_all) - 1)
     agl = agl_all[low_end:]
     i = int(np.argmin(agl)) + low_end
     agl = agl_all
@@ -347,7 +359,7 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
     return dict(min_clearance_m=float(agl[i]) if math.isfinite(agl[i]) else None,
                 min_clearance_at=f"{at[1]:.6f},{at[0]:.6f}",
                 unknown_ground=bool(np.isinf(worst_ground).any()),
-                climbout_min_agl_m=climbout_min_agl,
+                climbout_margin_m=climbout_margin,
                 margin_m=float(agl[i] - clearance) if math.isfinite(agl[i]) else None,
                 max_alt_m=float(samples[:, 2].max()), over_ceiling_m=float(samples[:, 2].max() - ceiling),
                 length_m=length_m, samples=int(X.size), step_m=step)

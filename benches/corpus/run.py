@@ -162,7 +162,7 @@ def main() -> None:
                                 fixed_wing=spec.get("vehicle", "fixed-wing") == "fixed-wing",
                                 start_z=o.get("start_z_m", float("nan")))
                             run["check"] = chk
-                            climb = chk.get("climbout_min_agl_m")
+                            climb = chk.get("climbout_margin_m")
                             run["passes"] = (chk["margin_m"] is not None
                                              and chk["margin_m"] >= -TOLERANCE_M
                                              and (climb is None or climb >= -TOLERANCE_M)

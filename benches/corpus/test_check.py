@@ -137,7 +137,7 @@ def test_check_on_a_flat_dem() -> None:
         assert abs(r["margin_m"] + 20.0) < 1e-3
 
 
-def test_take_off_below_the_clearance_over_a_gully() -> None:
+def test_climb_out_needs_a_quarter_of_the_gradient() -> None:
     # A 500 m plain, 30 m cells, with a gully of 350 m from 90 to 240 m east of home.
     # Take-off east to 60 m relative at 12 deg: the line is at 500 + d tan 12 deg (the top
     # at d = 282.3 m); over the gully's middle it is 185 m above the floor, more than
@@ -171,17 +171,30 @@ def test_take_off_below_the_clearance_over_a_gully() -> None:
                                 turn_radius=100.0, lateral_margin=0.0, fixed_wing=True,
                                 start_z=500.0)
         assert r["margin_m"] > -0.5, r
-        assert abs(r["min_clearance_m"] - 150.0) < 1.0, r
-        assert 0.0 <= r["climbout_min_agl_m"] < 60.0, r
-        # The same take-off to 600 m relative (above the clearance) is held to it once it
-        # has it over the gully: 57 m over the plain past it, 93 m short.
-        wpl.write_text("QGC WPL 110\n"
-                       f"0\t1\t0\t16\t0\t0\t0\t0\t{ll[0,1]:.8f}\t{ll[0,0]:.8f}\t500.0\t1\n"
-                       f"1\t0\t3\t22\t15\t0\t0\t0\t{ll[2,1]:.8f}\t{ll[2,0]:.8f}\t600.0\t1\n")
-        r = check.check_mission(wpl, grid, native, clearance=150.0, ceiling=3000.0,
-                                turn_radius=100.0, lateral_margin=0.0, fixed_wing=True,
-                                start_z=500.0)
-        assert r["margin_m"] < -80.0, r
+        # The clearance holds from 150 / (0.24 tan 12 deg) = 2941 m on, where the climb is
+        # 60 + (2941 - 282) tan 11 deg = 577 m above the plain.
+        by_hand = 60.0 + (150.0 / (0.24 * math.tan(math.radians(12.0))) - top) \
+            * math.tan(math.radians(11.0))
+        assert abs(r["min_clearance_m"] - by_hand) < 5.0, (r, by_hand)
+        # The climb-out needs 0.24 tan 12 deg = 0.051 m per metre from home and has
+        # tan 12 deg over the plain: the least margin is at the first sample past the
+        # 30 m launch site (45 m out): 0.76 x 45 tan 12 deg = 7.3 m. (Past the gully,
+        # 255 m out, it is 54 - 13 = 41 m.)
+        assert 0.0 < r["climbout_margin_m"] <= 0.76 * 45 * math.tan(math.radians(12)) + 0.1, r
+        # A ridge of 780 m 1500 m out (three cells): at its near cell's centre, 1470 m out,
+        # the climb is at 560 + (1470 - 282.3) tan 11 deg = 790.9 m, 10.9 m above it, where
+        # the climb-out needs 0.051 x 1470 = 75.0 m: 64 m short.
+        rows2 = [[780.0 if abs(x0 + (c + 0.5) * cell - home[0] - 1500.0) <= 30.0 else v
+                  for c, v in enumerate(row)] for row in rows]
+        tif2 = synthetic_dem(tmp, rows2, cell)
+        native2 = check.NativeDem(tif2)
+        native2.cell_m = cell
+        r = check.check_mission(wpl, grid, native2, clearance=150.0,
+                                ceiling=3000.0, turn_radius=100.0, lateral_margin=0.0,
+                                fixed_wing=True, start_z=500.0)
+        by_hand = (560.0 + (1470.0 - top) * math.tan(math.radians(11.0)) - 780.0
+                   - 0.24 * math.tan(math.radians(12.0)) * 1470.0)
+        assert abs(r["climbout_margin_m"] - by_hand) < 3.0, (r, by_hand)
 
 
 if __name__ == "__main__":

@@ -193,10 +193,46 @@ pub struct GroundPhases {
     pub climb_out_from: Option<[f64; 2]>,
     pub landing_at: Option<[f64; 2]>,
     pub site_m: f64,
-    /// How many probes at the start of the stream are a launch that is below the
-    /// clearance by design (a take-off to less than the clearance above its start):
-    /// the climb-out can have the clearance only after them.
-    pub launch_probes: usize,
+    /// A fixed wing's climb-out, as departures are designed: the height it needs above
+    /// the ground grows with the horizontal distance flown from the launch at this
+    /// rise over run, and the clearance holds once that reaches it (see
+    /// [`CLIMB_OUT_CLEARANCE_SHARE`]). `None`: the climb-out lasts until the flight
+    /// first has the clearance, and before that it only has to be above the ground
+    /// (a multirotor climbs vertically, over the ground it starts on).
+    pub climb_out_gradient: Option<f64>,
+}
+
+/// The share of a fixed wing's climb gradient by which the clearance it needs grows
+/// on its climb-out. Instrument departures are built this way (ICAO PANS-OPS: the
+/// obstacle clearance grows at 0.8 % of the distance for a 3.3 % procedure design
+/// gradient, about a quarter; FAA TERPS: 48 of 200 ft per NM, 24 %). A rule that
+/// instead starts the clearance where the climb first has it is ill-conditioned: over
+/// falling ground the climb touches the clearance for a moment, and half a metre of
+/// rising ground after that refused the whole climb-out (ten of the first 100 corpus
+/// missions, every one of them a climb at the limit over a gully or a valley floor).
+pub const CLIMB_OUT_CLEARANCE_SHARE: f64 = 0.24;
+
+/// A probe over known ground, as the clearance rule reads it.
+struct Known {
+    /// Index into the report's parts.
+    part: usize,
+    alt_amsl_m: f64,
+    /// The highest ground over the probe's share of the corridor.
+    ground_m: f64,
+    at_m: [f64; 2],
+    /// Horizontal distance flown from the first probe.
+    flown_m: f64,
+    has_clearance: bool,
+}
+
+/// Where a climb-out is furthest under the height it needs.
+#[derive(Debug, Clone, Copy)]
+struct ClimbShort {
+    short_m: f64,
+    agl_m: f64,
+    need_m: f64,
+    from_launch_m: f64,
+    at_m: [f64; 2],
 }
 
 /// The per-sample requirements over an ordered stream of probes: known ground, finite
@@ -221,11 +257,16 @@ pub fn check_probes<P: PartName>(
     let slope_base_m = 5.0 * grid.cell_m();
     let mut slope_anchor: Option<(f64, f64, f64)> = None;
     let mut slope_flagged: Vec<P> = Vec::new();
-    // (part index, altitude AMSL, corridor ground) of every probe with known ground.
-    // (part, altitude AMSL, ground, position, has the clearance)
-    let mut known: Vec<(usize, f64, f64, [f64; 2], bool)> = Vec::new();
+    let mut known: Vec<Known> = Vec::new();
     let mut climbed = false;
-    for (n, s) in probes.iter().enumerate() {
+    // Horizontal distance flown from the first probe.
+    let mut flown_m = 0.0;
+    let mut prev_xy: Option<[f64; 2]> = None;
+    for s in probes {
+        if let Some(p) = prev_xy {
+            flown_m += (s.x_m - p[0]).hypot(s.y_m - p[1]);
+        }
+        prev_xy = Some([s.x_m, s.y_m]);
         let idx = match parts.iter().position(|p| p.part == s.part) {
             Some(i) => i,
             None => {
@@ -325,72 +366,119 @@ pub fn check_probes<P: PartName>(
         // and a helix that then passes low over a wall on its next turn would still
         // count as climbing out. The clearance holds from the first point that has it
         // on either measure.
-        let launching = n < phases.launch_probes;
-        let has_clearance = !launching
-            && (alt_amsl - ground >= limits.clearance_m - 1e-9
-                || (phases.climb_out_from.is_some()
-                    && !climbed
-                    && s.own_reach_m != s.reach_m
-                    && grid
-                        .highest_beside_m(
-                            s.x_m,
-                            s.y_m,
-                            s.dir,
-                            s.own_reach_m,
-                            limits.lateral_margin_m,
-                        )
-                        .is_ok_and(|g| alt_amsl - g >= limits.clearance_m - 1e-9)));
+        let has_clearance = alt_amsl - ground >= limits.clearance_m - 1e-9
+            || (phases.climb_out_from.is_some()
+                && !climbed
+                && s.own_reach_m != s.reach_m
+                && grid
+                    .highest_beside_m(s.x_m, s.y_m, s.dir, s.own_reach_m, limits.lateral_margin_m)
+                    .is_ok_and(|g| alt_amsl - g >= limits.clearance_m - 1e-9));
         climbed |= has_clearance;
-        known.push((idx, alt_amsl, ground, [s.x_m, s.y_m], has_clearance));
+        known.push(Known {
+            part: idx,
+            alt_amsl_m: alt_amsl,
+            ground_m: ground,
+            at_m: [s.x_m, s.y_m],
+            flown_m,
+            has_clearance,
+        });
     }
 
-    // Which probes the clearance applies to: all of them, except before the flight has
-    // first reached it (climb-out) and after it last holds it (landing).
-    let reached = |k: &(usize, f64, f64, [f64; 2], bool)| k.4;
-    let first = if phases.climb_out_from.is_some() {
-        known.iter().position(reached)
-    } else {
-        Some(0)
+    // Which probes the clearance applies to: all of them, except on the climb-out and
+    // after a landing approach last holds it. The climb-out of a fixed wing ends where
+    // the clearance it needs has grown to the clearance; any other ends where the
+    // flight first has the clearance.
+    let climb_out_end_m = phases
+        .climb_out_gradient
+        .filter(|g| *g > 0.0)
+        .map(|g| limits.clearance_m / g);
+    let first = match (phases.climb_out_from, climb_out_end_m) {
+        (None, _) => Some(0),
+        (Some(_), Some(end_m)) => known.iter().position(|k| k.flown_m >= end_m),
+        (Some(_), None) => known.iter().position(|k| k.has_clearance),
     };
     let last = if phases.landing_at.is_some() {
-        known.iter().rposition(reached)
+        known.iter().rposition(|k| k.has_clearance)
     } else {
         Some(known.len().saturating_sub(1))
     };
     let near = |site: Option<[f64; 2]>, at: [f64; 2]| {
         site.is_some_and(|p| (p[0] - at[0]).hypot(p[1] - at[1]) <= phases.site_m)
     };
-    for (j, &(idx, alt, ground, at, _)) in known.iter().enumerate() {
+    // Per part, the climb-out's worst shortfall under the height it needs.
+    let mut climb_short: Vec<Option<ClimbShort>> = vec![None; parts.len()];
+    for (j, k) in known.iter().enumerate() {
         let climbing = first.is_none_or(|f| j < f);
         let landing = last.is_none_or(|l| j > l);
+        let agl = k.alt_amsl_m - k.ground_m;
+        let on_site = (climbing && near(phases.climb_out_from, k.at_m))
+            || (landing && near(phases.landing_at, k.at_m));
         if climbing || landing {
-            if alt < ground - 1e-9
-                && !(climbing && near(phases.climb_out_from, at))
-                && !(landing && near(phases.landing_at, at))
-                && ground_hit[idx].is_none_or(|(c, _)| alt - ground < c)
-            {
-                ground_hit[idx] = Some((alt - ground, at));
+            if agl < -1e-9 && !on_site && ground_hit[k.part].is_none_or(|(c, _)| agl < c) {
+                ground_hit[k.part] = Some((agl, k.at_m));
             }
-        } else if rule_min[idx].is_none_or(|(c, _)| alt - ground < c) {
-            rule_min[idx] = Some((alt - ground, at));
+            if climbing
+                && !on_site
+                && agl >= -1e-9
+                && let Some(g) = phases.climb_out_gradient
+            {
+                let need = g * k.flown_m;
+                let short = need - agl;
+                if short > 1e-9 && climb_short[k.part].is_none_or(|c| short > c.short_m) {
+                    climb_short[k.part] = Some(ClimbShort {
+                        short_m: short,
+                        agl_m: agl,
+                        need_m: need,
+                        from_launch_m: k.flown_m,
+                        at_m: k.at_m,
+                    });
+                }
+            }
+        } else if rule_min[k.part].is_none_or(|(c, _)| agl < c) {
+            rule_min[k.part] = Some((agl, k.at_m));
         }
     }
-    if first.is_none() && !known.is_empty() {
+    if phases.climb_out_from.is_some() && !known.iter().any(|k| k.has_clearance) {
         // The flight never gets the clearance: its best point says by how much.
-        let best = known
+        if let Some(best) = known
             .iter()
-            .max_by(|a, b| (a.1 - a.2).total_cmp(&(b.1 - b.2)))
-            .expect("not empty");
-        problems.push(Problem {
-            part: parts[best.0].part,
-            kind: ProblemKind::BelowClearance,
-            message: format!(
-                "the flight never reaches the {:.1} m clearance: at best it is {:.1} m above the ground",
-                limits.clearance_m,
-                best.1 - best.2
-            ),
-            at_m: Some(best.3),
-        });
+            .max_by(|a, b| (a.alt_amsl_m - a.ground_m).total_cmp(&(b.alt_amsl_m - b.ground_m)))
+        {
+            problems.push(Problem {
+                part: parts[best.part].part,
+                kind: ProblemKind::BelowClearance,
+                message: format!(
+                    "the flight never reaches the {:.1} m clearance: at best it is {:.1} m above the ground",
+                    limits.clearance_m,
+                    best.alt_amsl_m - best.ground_m
+                ),
+                at_m: Some(best.at_m),
+            });
+        }
+    }
+    for (k, pr) in parts.iter_mut().enumerate() {
+        if let Some(ClimbShort {
+            agl_m: agl,
+            need_m: need,
+            from_launch_m: from_m,
+            at_m: at,
+            ..
+        }) = climb_short[k]
+        {
+            pr.ok = false;
+            problems.push(Problem {
+                part: pr.part,
+                kind: ProblemKind::BelowClearance,
+                message: format!(
+                    "{} passes {agl:.1} m above the ground {from_m:.0} m from the launch, below the \
+                     {need:.1} m the climb-out needs there (a quarter of the climb gradient, \
+                     up to the {:.1} m clearance)",
+                    pr.part.describe(),
+                    limits.clearance_m
+                ),
+                at_m: Some(at),
+            });
+        }
     }
 
     for (k, pr) in parts.iter_mut().enumerate() {

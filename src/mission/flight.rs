@@ -13,8 +13,8 @@ use serde::Serialize;
 use super::aircraft::{Aircraft, VehicleKind};
 use super::build::{BuildError, loiter_radius_flown_m};
 use super::check::{
-    CheckLimits, CheckReport, GroundPhases, PartName, Probe, Problem, ProblemKind, check_probes,
-    geometry_problems, path_probes, reach_m, step_of,
+    CLIMB_OUT_CLEARANCE_SHARE, CheckLimits, CheckReport, GroundPhases, PartName, Probe, Problem,
+    ProblemKind, check_probes, geometry_problems, path_probes, reach_m, step_of,
 };
 use super::flight_path::{AltMode, FlightPath, Part, PathPoint};
 use super::model::{AltFrame, Firmware, Mission, MissionItem, cmd};
@@ -173,8 +173,9 @@ pub struct Flight {
     /// A fixed wing's take-off line: its heading, its length and the flown point at its
     /// top, where the turn onto the route must fit.
     pub takeoff_line: Option<([f64; 2], f64, usize)>,
-    /// How far the take-off item climbs above where the aircraft starts.
-    pub takeoff_rise_m: Option<f64>,
+    /// A fixed wing's climb-out: the rise over run at which the height it needs above
+    /// the ground grows from the launch ([`GroundPhases::climb_out_gradient`]).
+    pub climb_out_gradient: Option<f64>,
 }
 
 fn unit(v: [f64; 2]) -> Option<[f64; 2]> {
@@ -297,7 +298,7 @@ pub fn build_flight(
         problems: Vec::new(),
         fixed_wing,
         takeoff_line: None,
-        takeoff_rise_m: None,
+        climb_out_gradient: None,
     };
     // Positions and altitudes (flight mode) of the positional items, "here" resolved.
     let mut resolved: Vec<(usize, [f64; 2], f64)> = Vec::new();
@@ -380,7 +381,9 @@ pub fn build_flight(
                     start_alt - alt
                 ));
             }
-            f.takeoff_rise_m = Some(alt - start_alt);
+            if fixed_wing {
+                f.climb_out_gradient = Some(CLIMB_OUT_CLEARANCE_SHARE * climb_t);
+            }
             let part = FlightPart::Takeoff(k);
             if fixed_wing && it.command == cmd::NAV_TAKEOFF {
                 let at = (it.lat_e7 != 0 || it.lon_e7 != 0).then_some(xy);
@@ -1031,24 +1034,13 @@ pub fn check_flight(
         }
     }
     let probes = f.probes(step_of(grid, limits), limits.lateral_margin_m);
-    // A take-off to less than the clearance above its start is below the clearance by
-    // design all the way: over falling ground it can be the clearance above the ground
-    // for a moment, which does not make the rest of it a flight that lost it.
-    let launch_probes = if f.takeoff_rise_m.is_some_and(|r| r < limits.clearance_m) {
-        probes
-            .iter()
-            .take_while(|p| matches!(p.part, FlightPart::Takeoff(_)))
-            .count()
-    } else {
-        0
-    };
     let phases = GroundPhases {
         climb_out_from: f.launch_m,
         landing_at: f.touchdown_m,
         // The field or runway is as wide as the corridor the check looks across: ground
         // within the lateral margin of the launch or touch-down point is that field.
         site_m: grid.cell_m().max(limits.lateral_margin_m),
-        launch_probes,
+        climb_out_gradient: f.climb_out_gradient,
     };
     let mut r = check_probes(&probes, grid, limits, &phases);
     problems.append(&mut r.problems);

@@ -4,10 +4,12 @@
 //! The rule is the check's own for a climb-out (`mission::check::GroundPhases`): on the
 //! launch site (within a DEM cell or the lateral margin of the start) the climb only
 //! has to be above the ground under it; beyond it, above the highest ground across the
-//! lateral margin. The climb is the NAV_TAKEOFF's, straight ahead at the aircraft's
-//! climb limit to `takeoff_agl`.
+//! lateral margin by the height the climb-out needs there (a quarter of the climb
+//! gradient times the distance, [`CLIMB_OUT_CLEARANCE_SHARE`]). The climb is the
+//! NAV_TAKEOFF's, straight ahead at the aircraft's climb limit to `takeoff_agl`.
 
 use crate::coords::Wgs84;
+use crate::mission::check::CLIMB_OUT_CLEARANCE_SHARE;
 use crate::terrain::Ground;
 
 use super::{MissionError, MissionRequest, Terrain};
@@ -77,8 +79,8 @@ impl<'a> Launch<'a> {
         }))
     }
 
-    /// How far along `dir` a climb from the start at the limit stays above the ground,
-    /// probed `step_m` apart, up to [`HORIZON_M`].
+    /// How far along `dir` a climb from the start at the limit keeps the height the
+    /// climb-out needs above the ground, probed `step_m` apart, up to [`HORIZON_M`].
     fn clear_run_m(&self, dir: [f64; 2]) -> f64 {
         let mut d = self.step_m;
         while d <= HORIZON_M {
@@ -88,6 +90,7 @@ impl<'a> Launch<'a> {
             } else {
                 self.g
                     .highest_beside_m(x, y, dir, (self.step_m, 0.0), self.margin_m)
+                    .map(|h| h + CLIMB_OUT_CLEARANCE_SHARE * self.climb * d)
             };
             match ground {
                 Ok(h) if h <= self.home_m + d * self.climb => d += self.step_m,
