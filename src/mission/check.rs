@@ -181,9 +181,11 @@ pub struct Probe<P> {
 }
 
 /// Where the flight is on or near the ground, so that the clearance cannot hold yet
-/// (climb-out) or any more (landing). Before the first probe at the clearance above
-/// the ground in the lateral corridor, and after the last one when the flight ends on
-/// the ground, a probe only has to be above that ground. The launch and touch-down
+/// (climb-out) or any more (landing). On a fixed wing's climb-out a probe needs the
+/// height [`GroundPhases::climb_out_gradient`] gives at its distance from the launch;
+/// on any other, before the first probe at the clearance above the ground in the
+/// lateral corridor, and after the last one when the flight ends on the ground, a
+/// probe only has to be above that ground. The launch and touch-down
 /// sites themselves (within `site_m` of the launch and touch-down points, a DEM cell
 /// or the lateral margin, whichever is more) are the operator's to choose: the DEM
 /// cannot resolve a runway or a launch field, and a metre of rough ground beside the

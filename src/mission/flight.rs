@@ -5,8 +5,8 @@
 //! vertical for a multirotor) and the return to launch at the RTL altitude.
 //!
 //! Everything is in local metres (x east, y north). The pieces are kept in the order
-//! they are flown, because the check treats the ground phases (before the clearance is
-//! first reached, after it is last held on a landing) differently from the rest.
+//! they are flown, because the check treats the ground phases (the climb-out, and a
+//! landing after the clearance is last held) differently from the rest.
 
 use serde::Serialize;
 
