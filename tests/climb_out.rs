@@ -88,8 +88,8 @@ fn a_takeoff_climbing_into_the_ridge_is_refused_with_the_place_and_numbers() {
     assert!(!c.ok());
     // At 12° the climb is 2000 tan 12° = 425 m above the plain at the ridge's foot,
     // 275 m below its 700 m crest (less by the 45 m half-thickness beyond it). That
-    // is on the climb-out (2 km from the launch, where it needs 0.24 x 2000 tan 12° =
-    // 102 m), in the ground.
+    // is on the climb-out (2 km from the launch, where it needs 0.24 x 1970 tan 12° =
+    // 100 m), in the ground.
     let p = c
         .problems
         .iter()
@@ -460,9 +460,10 @@ fn a_climb_out_over_a_gully_does_not_start_the_clearance_there() {
     // to it. By hand: at 12° the take-off line is at 500 + d tan 12° (60 m at
     // d = 282 m); over the gully's middle (d = 165 m) that is 535 m, 185 m above its
     // 350 m floor (the 150 m clearance); past it, at d = 270 m, 557 m over the plain:
-    // 57 m, where the climb-out needs 0.24 x 270 tan 12° = 14 m. Then a climb at 11°
-    // to a waypoint 3 km on is 577 m above the plain where the clearance starts to
-    // hold (150 / (0.24 tan 12°) = 2941 m from the launch).
+    // 57 m, where the climb-out needs 0.24 x (270 - 30) tan 12° = 12 m (measured from
+    // the edge of the 30 m launch site). Then a climb at 11° to a waypoint 3 km on is
+    // 583 m above the plain where the clearance starts to hold
+    // (30 + 150 / (0.24 tan 12°) = 2971 m from the launch).
     let t = gully_terrain();
     let s = at(&t, START[0], START[1]);
     let far = at(&t, START[0], START[1] + 282.0 + 3000.0);
@@ -513,12 +514,12 @@ fn ridge_at_1500(top_m: f32) -> Terrain {
 #[test]
 fn on_the_climb_out_the_height_needed_grows_with_the_distance_from_the_launch() {
     // A take-off at 12° to 600 m, straight north over a ridge 1500 m out. By hand: the
-    // climb-out needs 0.24 x tan 12° = 0.051 m per metre flown (the 150 m clearance
-    // from 2941 m on); at the ridge's near edge (1455 m) the climb is at
-    // 500 + 1455 tan 12° = 809 m and needs 74 m, at its far edge (1545 m) 828 m and
-    // 79 m. A 700 m ridge leaves 109 m or more: it passes, although that is below the
-    // 150 m clearance. A 780 m ridge leaves about 29 to 48 m: refused, by the climb-out
-    // rule, with the distance and the height needed.
+    // climb-out needs 0.24 x tan 12° = 0.051 m per metre flown beyond the 30 m launch
+    // site (the 150 m clearance from 2971 m on); at the ridge's near edge (1455 m) the
+    // climb is at 500 + 1455 tan 12° = 809 m and needs 73 m, at its far edge (1545 m)
+    // 828 m and 77 m. A 700 m ridge leaves 109 m or more: it passes, although that is
+    // below the 150 m clearance. A 780 m ridge leaves about 29 to 48 m: refused, by
+    // the climb-out rule, with the distance and the height needed.
     let s_xy = START;
     for (top, ok) in [(700f32, true), (780f32, false)] {
         let t = ridge_at_1500(top);

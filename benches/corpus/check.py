@@ -335,13 +335,16 @@ def check_mission(wpl: Path, grid: demgrid.MetricGrid, native: NativeDem, *,
     climbout_margin = None
     if fixed_wing:
         gradient = CLIMB_OUT_SHARE * math.tan(math.radians(max_climb_deg))
-        low_end = int(np.searchsorted(flown, clearance / gradient))
+        site_m = max(native.cell_m, lateral_margin)
+        # Measured from the edge of the launch site, as a departure's from the end of
+        # the runway.
+        low_end = int(np.searchsorted(flown, site_m + clearance / gradient))
         need = gradient * flown[:low_end]
         # On the launch site only the ground under the track counts, and only above it.
         off_site = np.hypot(samples[:low_end, 0] - xy[0][0],
-                            samples[:low_end, 1] - xy[0][1]) > max(native.cell_m, lateral_margin)
+                            samples[:low_end, 1] - xy[0][1]) > site_m
         climb = agl_all[:low_end]
-        margins = np.where(off_site, climb - gradient * flown[:low_end],
+        margins = np.where(off_site, climb - gradient * np.maximum(flown[:low_end] - site_m, 0.0),
                            np.where(climb < 0, climb, np.inf))
         climbout_margin = float(margins.min()) if low_end > 0 else None
         if climbout_margin is not None and math.isinf(climbout_margin):

@@ -171,19 +171,20 @@ def test_climb_out_needs_a_quarter_of_the_gradient() -> None:
                                 turn_radius=100.0, lateral_margin=0.0, fixed_wing=True,
                                 start_z=500.0)
         assert r["margin_m"] > -0.5, r
-        # The clearance holds from 150 / (0.24 tan 12 deg) = 2941 m on, where the climb is
-        # 60 + (2941 - 282) tan 11 deg = 577 m above the plain.
-        by_hand = 60.0 + (150.0 / (0.24 * math.tan(math.radians(12.0))) - top) \
+        # The clearance holds from 30 + 150 / (0.24 tan 12 deg) = 2971 m on, where the
+        # climb is 60 + (2971 - 282) tan 11 deg = 583 m above the plain.
+        by_hand = 60.0 + (30.0 + 150.0 / (0.24 * math.tan(math.radians(12.0))) - top) \
             * math.tan(math.radians(11.0))
         assert abs(r["min_clearance_m"] - by_hand) < 5.0, (r, by_hand)
-        # The climb-out needs 0.24 tan 12 deg = 0.051 m per metre from home and has
-        # tan 12 deg over the plain: the least margin is at the first sample past the
-        # 30 m launch site (45 m out): 0.76 x 45 tan 12 deg = 7.3 m. (Past the gully,
-        # 255 m out, it is 54 - 13 = 41 m.)
-        assert 0.0 < r["climbout_margin_m"] <= 0.76 * 45 * math.tan(math.radians(12)) + 0.1, r
+        # The climb-out needs 0.24 tan 12 deg = 0.051 m per metre beyond the 30 m launch
+        # site and has tan 12 deg per metre over the plain: the least margin is at the
+        # first sample past the site (45 m out): 45 tan 12 deg - 0.051 x 15 = 8.8 m.
+        # (Past the gully, 255 m out, it is 54 - 11.5 = 42 m.)
+        t12 = math.tan(math.radians(12))
+        assert abs(r["climbout_margin_m"] - (45 * t12 - 0.24 * t12 * 15)) < 0.5, r
         # A ridge of 780 m 1500 m out (three cells): at its near cell's centre, 1470 m out,
         # the climb is at 560 + (1470 - 282.3) tan 11 deg = 790.9 m, 10.9 m above it, where
-        # the climb-out needs 0.051 x 1470 = 75.0 m: 64 m short.
+        # the climb-out needs 0.051 x (1470 - 30) = 73.5 m: 63 m short.
         rows2 = [[780.0 if abs(x0 + (c + 0.5) * cell - home[0] - 1500.0) <= 30.0 else v
                   for c, v in enumerate(row)] for row in rows]
         tif2 = synthetic_dem(tmp, rows2, cell)
@@ -193,7 +194,7 @@ def test_climb_out_needs_a_quarter_of_the_gradient() -> None:
                                 ceiling=3000.0, turn_radius=100.0, lateral_margin=0.0,
                                 fixed_wing=True, start_z=500.0)
         by_hand = (560.0 + (1470.0 - top) * math.tan(math.radians(11.0)) - 780.0
-                   - 0.24 * math.tan(math.radians(12.0)) * 1470.0)
+                   - 0.24 * math.tan(math.radians(12.0)) * (1470.0 - 30.0))
         assert abs(r["climbout_margin_m"] - by_hand) < 3.0, (r, by_hand)
 
 

@@ -196,8 +196,9 @@ pub struct GroundPhases {
     pub landing_at: Option<[f64; 2]>,
     pub site_m: f64,
     /// A fixed wing's climb-out, as departures are designed: the height it needs above
-    /// the ground grows with the horizontal distance flown from the launch at this
-    /// rise over run, and the clearance holds once that reaches it (see
+    /// the ground grows with the horizontal distance flown beyond the launch site (as
+    /// a departure's is measured from the end of the runway) at this rise over run,
+    /// and the clearance holds once that reaches it (see
     /// [`CLIMB_OUT_CLEARANCE_SHARE`]). `None`: the climb-out lasts until the flight
     /// first has the clearance, and before that it only has to be above the ground
     /// (a multirotor climbs vertically, over the ground it starts on).
@@ -233,7 +234,7 @@ struct ClimbShort {
     short_m: f64,
     agl_m: f64,
     need_m: f64,
-    from_launch_m: f64,
+    beyond_site_m: f64,
     at_m: [f64; 2],
 }
 
@@ -393,7 +394,7 @@ pub fn check_probes<P: PartName>(
     let climb_out_end_m = phases
         .climb_out_gradient
         .filter(|g| *g > 0.0)
-        .map(|g| limits.clearance_m / g);
+        .map(|g| phases.site_m + limits.clearance_m / g);
     let first = match (phases.climb_out_from, climb_out_end_m) {
         (None, _) => Some(0),
         (Some(_), Some(end_m)) => known.iter().position(|k| k.flown_m >= end_m),
@@ -424,14 +425,15 @@ pub fn check_probes<P: PartName>(
                 && agl >= -1e-9
                 && let Some(g) = phases.climb_out_gradient
             {
-                let need = g * k.flown_m;
+                let beyond_m = (k.flown_m - phases.site_m).max(0.0);
+                let need = g * beyond_m;
                 let short = need - agl;
                 if short > 1e-9 && climb_short[k.part].is_none_or(|c| short > c.short_m) {
                     climb_short[k.part] = Some(ClimbShort {
                         short_m: short,
                         agl_m: agl,
                         need_m: need,
-                        from_launch_m: k.flown_m,
+                        beyond_site_m: beyond_m,
                         at_m: k.at_m,
                     });
                 }
@@ -462,7 +464,7 @@ pub fn check_probes<P: PartName>(
         if let Some(ClimbShort {
             agl_m: agl,
             need_m: need,
-            from_launch_m: from_m,
+            beyond_site_m: from_m,
             at_m: at,
             ..
         }) = climb_short[k]
@@ -472,7 +474,8 @@ pub fn check_probes<P: PartName>(
                 part: pr.part,
                 kind: ProblemKind::BelowClearance,
                 message: format!(
-                    "{} passes {agl:.1} m above the ground {from_m:.0} m from the launch, below the \
+                    "{} passes {agl:.1} m above the ground {from_m:.0} m beyond the launch site, \
+                     below the \
                      {need:.1} m the climb-out needs there (a quarter of the climb gradient, \
                      up to the {:.1} m clearance)",
                     pr.part.describe(),

@@ -5,7 +5,7 @@
 //! launch site (within a DEM cell or the lateral margin of the start) the climb only
 //! has to be above the ground under it; beyond it, above the highest ground across the
 //! lateral margin by the height the climb-out needs there (a quarter of the climb
-//! gradient times the distance, [`CLIMB_OUT_CLEARANCE_SHARE`]). The climb is the
+//! gradient times the distance beyond the site, [`CLIMB_OUT_CLEARANCE_SHARE`]). The climb is the
 //! NAV_TAKEOFF's, straight ahead at the aircraft's climb limit to `takeoff_agl`.
 
 use crate::coords::Wgs84;
@@ -90,7 +90,7 @@ impl<'a> Launch<'a> {
             } else {
                 self.g
                     .highest_beside_m(x, y, dir, (self.step_m, 0.0), self.margin_m)
-                    .map(|h| h + CLIMB_OUT_CLEARANCE_SHARE * self.climb * d)
+                    .map(|h| h + CLIMB_OUT_CLEARANCE_SHARE * self.climb * (d - self.site_m))
             };
             match ground {
                 Ok(h) if h <= self.home_m + d * self.climb => d += self.step_m,
