@@ -182,9 +182,23 @@ pub(crate) fn climb_outs(
     let mut out = vec![straight.clone()];
     let r = a.turn_radius_m;
     let w = [first_wp[0], first_wp[1]];
-    // The helix may start at the top of the take-off, or further along its line after a
-    // straight climb at the limit (out of a valley too narrow for the circle).
-    for ext_m in [0.0, 500.0, 1000.0, 2000.0, 4000.0] {
+    // The helix may start at the top of the take-off, or after a straight climb at the
+    // limit from there (out of a valley too narrow for the circle), along the take-off
+    // line or turned off it by up to 60° (where the valley bends, or a wall stands
+    // ahead within the reach of the circle).
+    let leads = [0.0, 500.0, 1000.0, 2000.0, 4000.0]
+        .into_iter()
+        .flat_map(|ext_m: f64| {
+            let turns: &[f64] = if ext_m > 0.0 {
+                &[0.0, 30.0, -30.0, 60.0, -60.0]
+            } else {
+                &[0.0]
+            };
+            turns.iter().map(move |&deg| (ext_m, deg))
+        });
+    for (ext_m, turn_deg) in leads {
+        let (sin, cos) = turn_deg.to_radians().sin_cos();
+        let u = [u[0] * cos - u[1] * sin, u[0] * sin + u[1] * cos];
         let p = [top[0] + u[0] * ext_m, top[1] + u[1] * ext_m];
         let p_alt = top_alt + ext_m * climb;
         let mut lead = straight.clone();
