@@ -13,12 +13,27 @@ use crate::mission::flight::FlightSettings;
 use crate::mission::mission_check::{
     MissionCheck, MissionCheckError, ProblemSummary, check_mission_with,
 };
-use crate::mission::{Aircraft, Firmware, Home, VehicleKind};
+use crate::mission::{Aircraft, Firmware, Home, Mission, VehicleKind};
 use crate::pipeline::{MissionRequest, Terrain};
 use crate::terrain::Dem;
 
 #[derive(Debug, Args)]
 pub struct CheckArgs {
+    #[command(flatten)]
+    pub input: CheckInput,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Fail the check (exit 4) when the home altitude is more than 100 m from the DEM's
+    /// height there, instead of warning.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+/// The mission, the DEM and the vehicle settings a check runs with (`mavplan render`
+/// takes the same, so its lowest-clearance ring is the check's).
+#[derive(Debug, Args)]
+pub struct CheckInput {
     /// The mission: .plan, .waypoints, .geojson or .kml.
     pub mission: PathBuf,
     /// The DEM to check against (any GDAL raster).
@@ -58,13 +73,6 @@ pub struct CheckArgs {
     /// PX4); without it such a mission fails, its way home unknown.
     #[arg(long, value_name = "M")]
     pub rtl_alt: Option<f64>,
-    /// Print the report as JSON.
-    #[arg(long)]
-    pub json: bool,
-    /// Fail the check (exit 4) when the home altitude is more than 100 m from the DEM's
-    /// height there, instead of warning.
-    #[arg(long)]
-    pub strict: bool,
 }
 
 /// How far the home altitude may be from the DEM's height under it before the check
@@ -74,7 +82,7 @@ pub struct CheckArgs {
 pub const HOME_DEM_TOLERANCE_M: f64 = 100.0;
 
 /// The check's numbers, held to the same ranges as `plan`'s (exit 3 otherwise).
-fn validate_limits(a: &CheckArgs) -> CliResult {
+fn validate_limits(a: &CheckInput) -> CliResult {
     let max_d = MissionRequest::MAX_DISTANCE_M;
     let (alt_lo, alt_hi) = MissionRequest::ALT_RANGE_AMSL_M;
     let fixed_wing = a.vehicle == VehicleKind::FixedWing;
@@ -213,21 +221,37 @@ fn parse_home(s: &str, dem: &Dem) -> Result<Home, Failure> {
     Ok(Home::new(p.lat_deg, p.lon_deg, alt))
 }
 
-pub fn run(a: CheckArgs) -> CliResult {
-    validate_limits(&a)?;
+/// A mission checked against its DEM: what `check` reports and `render` draws.
+pub struct Checked {
+    pub mission: Mission,
+    pub terrain: Terrain,
+    pub aircraft: Aircraft,
+    pub settings: FlightSettings,
+    pub report: MissionCheck,
+}
+
+/// Read the mission and the DEM (a spinner on a terminal while the DEM loads, unless
+/// `quiet`), apply `--home`, and check the whole flight. A home far off the DEM's
+/// height is a problem with `strict`, else a warning on stderr and a note.
+pub fn load_and_check(a: &CheckInput, strict: bool, quiet: bool) -> CliResult<Checked> {
+    validate_limits(a)?;
     let mut mission = match a.firmware {
         Some(f) => formats::read_mission_with(&a.mission, f),
         None => formats::read_mission(&a.mission),
     }
     .or_exit(Exit::BadInput)?;
-    let dem = Dem::open(&a.dem).or_exit(Exit::BadInput)?;
+    let (dem, terrain) = {
+        let _spin = super::plan::spinner(format!("loading {}", a.dem.display()), quiet);
+        let dem = Dem::open(&a.dem).or_exit(Exit::BadInput)?;
+        let terrain = Terrain::from_dem(&dem).or_exit(Exit::BadInput)?;
+        (dem, terrain)
+    };
     if let Some(h) = &a.home {
         if mission.home.is_some() {
             errln!("note: --home replaces the home position the file holds");
         }
         mission.home = Some(parse_home(h, &dem)?);
     }
-    let terrain = Terrain::from_dem(&dem).or_exit(Exit::BadInput)?;
     let (grid, frame) = (terrain.ground(), &terrain.frame);
     let mut aircraft = Aircraft::defaults(a.vehicle);
     if let Some(r) = a.turn_radius {
@@ -262,7 +286,7 @@ pub fn run(a: CheckArgs) -> CliResult {
     if let Some(home) = &mission.home
         && let Some((message, at)) = home_off_terrain(home, &dem)?
     {
-        if a.strict {
+        if strict {
             report.problems.push(ProblemSummary {
                 kind: ProblemKind::HomeOffTerrain,
                 message,
@@ -273,13 +297,24 @@ pub fn run(a: CheckArgs) -> CliResult {
             report.notes.push(format!("warning: {message}"));
         }
     }
+    Ok(Checked {
+        mission,
+        terrain,
+        aircraft,
+        settings,
+        report,
+    })
+}
+
+pub fn run(a: CheckArgs) -> CliResult {
+    let Checked { report, .. } = load_and_check(&a.input, a.strict, false)?;
     if a.json {
         outln!(
             "{}",
             serde_json::to_string_pretty(&report).expect("plain data serializes")
         )?;
     } else {
-        print_report(&a.mission.display().to_string(), &report)?;
+        print_report(&a.input.mission.display().to_string(), &report)?;
     }
     if report.ok() {
         Ok(())
@@ -288,7 +323,7 @@ pub fn run(a: CheckArgs) -> CliResult {
             Exit::NoSafePlan,
             format!(
                 "{} fails the terrain check: {}",
-                a.mission.display(),
+                a.input.mission.display(),
                 report
                     .problems
                     .first()

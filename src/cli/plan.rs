@@ -38,15 +38,25 @@ pub fn failure(e: MissionError) -> Failure {
     Failure::new(Exit::from(e.kind()), e)
 }
 
-/// Open a DEM with a spinner on a terminal (a DEM near the size limit takes tens of
-/// seconds to read and warp; indicatif draws nothing when stderr is not a terminal).
-pub fn open_terrain(path: &std::path::Path) -> Result<Terrain, crate::error::Failure> {
+/// A spinner on stderr while a long step runs (`message`), drawn only when stderr is
+/// a terminal and not `quiet`; it ticks by itself and goes when dropped.
+pub fn spinner(message: String, quiet: bool) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
     let spin = indicatif::ProgressBar::new_spinner();
-    spin.set_message(format!("loading {}", path.display()));
+    spin.set_message(message);
     spin.enable_steady_tick(std::time::Duration::from_millis(120));
-    let t = Terrain::open(path);
-    spin.finish_and_clear();
-    t.or_exit(Exit::BadInput)
+    // Cleared, not left behind, whichever way the step ends.
+    spin.with_finish(indicatif::ProgressFinish::AndClear)
+}
+
+/// Open a DEM with a spinner on a terminal (a DEM near the size limit takes tens of
+/// seconds to read and warp; the shipped ones one or two).
+pub fn open_terrain(path: &std::path::Path, quiet: bool) -> Result<Terrain, crate::error::Failure> {
+    let _spin = spinner(format!("loading {}", path.display()), quiet);
+    Terrain::open(path).or_exit(Exit::BadInput)
 }
 
 /// The swarm's progress bar, drawn on a terminal only (indicatif hides it otherwise).
@@ -62,7 +72,7 @@ pub fn pso_bar() -> indicatif::ProgressBar {
 pub fn run(a: PlanCmdArgs) -> CliResult {
     let job = job(a.spec.as_deref(), a.opts)?;
     let name = &job.name;
-    let terrain = open_terrain(&job.dem)?;
+    let terrain = open_terrain(&job.dem, false)?;
     let bar = pso_bar();
     let result = plan_mission(&terrain, &job.request, &|done, total| {
         bar.set_length(total as u64);

@@ -24,7 +24,7 @@ pub struct RouteArgs {
 
 pub fn run(a: RouteArgs) -> CliResult {
     let job = job(a.spec.as_deref(), a.opts)?;
-    let terrain = super::plan::open_terrain(&job.dem)?;
+    let terrain = super::plan::open_terrain(&job.dem, false)?;
     let bar = pso_bar();
     let result = plan_route_on(&terrain, &job.request, &|done, total| {
         bar.set_length(total as u64);
