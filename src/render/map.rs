@@ -31,6 +31,8 @@ const NO_GROUND: [u8; 3] = [205, 205, 205];
 /// The free area at the skeleton altitude is tinted towards this blue.
 const FREE_TINT: [u8; 3] = [60, 130, 230];
 const FREE_TINT_ALPHA: f32 = 0.35;
+/// The skeleton at the slice: darker than the free tint it lies in.
+const SKELETON: RGBColor = RGBColor(20, 40, 140);
 
 /// How the map's pixels relate to local metres: pixel column `c` (a plot pixel)
 /// spans `x_min_m + (c - plot_x_px) * m_per_px` eastwards by `m_per_px`, and row `r`
@@ -63,11 +65,13 @@ impl MapLayout {
         )
     }
 
-    fn x_max_m(&self) -> f64 {
+    /// East edge of the plot, local metres.
+    pub fn x_max_m(&self) -> f64 {
         self.x_min_m + self.plot_w_px as f64 * self.m_per_px
     }
 
-    fn y_min_m(&self) -> f64 {
+    /// South edge of the plot, local metres.
+    pub fn y_min_m(&self) -> f64 {
         self.y_max_m - self.plot_h_px as f64 * self.m_per_px
     }
 
@@ -118,8 +122,10 @@ impl MapLayout {
     }
 }
 
-/// The mission area: everything drawn, padded, at one scale that fits the plot.
-fn layout(scene: &Scene) -> MapLayout {
+/// The map's layout for a scene: the mission area (everything drawn but the
+/// skeleton), padded, at one scale that fits the plot. [`map_png`] draws on this one,
+/// so an imagery drape made for it lines up pixel for pixel.
+pub fn map_layout(scene: &Scene) -> MapLayout {
     let mut pts: Vec<(f64, f64)> = Vec::new();
     pts.extend(scene.flown.iter().map(|s| (s.x_m, s.y_m)));
     for w in &scene.waypoints {
@@ -206,6 +212,8 @@ fn terrain_pixels(scene: &Scene, l: &MapLayout) -> Vec<[u8; 3]> {
     let inv_span = 255.0 / span;
     let free_below = free_below.map_or(f32::NEG_INFINITY, |f| f as f32);
     let inv_d = (1.0 / (2.0 * l.m_per_px)) as f32;
+    // The drape alone goes to the worker threads (the frame in the scene cannot).
+    let drape = scene.drape.as_ref();
     let mut out = vec![NO_GROUND; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(r, row)| {
         let (ru, rd) = (r.saturating_sub(1), (r + 1).min(h - 1));
@@ -217,6 +225,14 @@ fn terrain_pixels(scene: &Scene, l: &MapLayout) -> Vec<[u8; 3]> {
         for (c, px) in row.iter_mut().enumerate() {
             let e = here[c];
             if !e.is_finite() {
+                // No height: grey, the image (if any) showing through it faintly, so
+                // a DEM void still reads as one.
+                let (x, y) = l.to_m(l.plot_x_px + c as i32, l.plot_y_px + r as i32);
+                if let Some(rgb) = drape.and_then(|d| d.colour_at(x, y)) {
+                    *px = std::array::from_fn(|i| {
+                        ((rgb[i] as u16 + 2 * NO_GROUND[i] as u16) / 3) as u8
+                    });
+                }
                 continue;
             }
             // Central differences where the neighbours are known, else the centre.
@@ -226,7 +242,13 @@ fn terrain_pixels(scene: &Scene, l: &MapLayout) -> Vec<[u8; 3]> {
             let dzdy = (nb(up[c]) - nb(down[c])) * inv_d; // rows run south
             let len = (dzdx * dzdx + dzdy * dzdy + 1.0).sqrt();
             let shade = ((-dzdx * light[0] - dzdy * light[1] + light[2]) / len).max(0.0);
-            let base = lut[((e - lo) * inv_span).clamp(0.0, 255.0) as usize];
+            // The image where it has a colour, else the height's tint; either is
+            // multiplied by the hillshade, so the relief shows through the image.
+            let (x, y) = l.to_m(l.plot_x_px + c as i32, l.plot_y_px + r as i32);
+            let base = match drape.and_then(|d| d.colour_at(x, y)) {
+                Some(rgb) => rgb.map(f32::from),
+                None => lut[((e - lo) * inv_span).clamp(0.0, 255.0) as usize],
+            };
             let k = 0.35 + 0.75 * shade;
             let mut rgb = base.map(|v| (v * k).min(255.0));
             if e <= free_below {
@@ -294,7 +316,7 @@ pub fn map_png(scene: &Scene) -> Result<Vec<u8>, RenderError> {
 /// The map and how its pixels relate to local metres.
 pub fn map_png_with_layout(scene: &Scene) -> Result<(Vec<u8>, MapLayout), RenderError> {
     fonts();
-    let l = layout(scene);
+    let l = map_layout(scene);
     let (w, h) = MAP_SIZE;
     let mut buf = vec![255u8; (w * h * 3) as usize];
     let terrain = terrain_pixels(scene, &l);
@@ -323,7 +345,16 @@ where
 {
     let font = |size: f64| (FONT, size).into_font();
     let centred = Pos::new(HPos::Center, VPos::Center);
-    // Candidates in grey, under everything else.
+    // The skeleton the candidates were found on, thin and dark blue, under them.
+    for seg in &scene.skeleton_m {
+        polyline(
+            root,
+            l,
+            seg.iter().map(|p| (p[0], p[1])),
+            SKELETON.stroke_width(1),
+        )?;
+    }
+    // Candidates in grey, over the skeleton and under everything else.
     if let Some(r) = scene.route {
         for c in &r.candidates {
             let curve = BSpline::new(c.control_points_m.clone(), r.order)
@@ -459,11 +490,25 @@ where
         BLACK.stroke_width(1),
     ))?;
     draw_ticks(root, scene, l)?;
-    let mut title = format!("{}: route over terrain", scene.name);
+    let mut title = format!(
+        "{}: route over {}",
+        scene.name,
+        if scene.drape.is_some() {
+            "imagery (shaded by the terrain)"
+        } else {
+            "terrain"
+        }
+    );
     if let Some(r) = scene.route {
         title += &format!(
-            "; blue tint: free at the {:.0} m slice ({:.0} m clearance); grey: candidates",
-            r.skeleton_alt_amsl_m, scene.clearance_m
+            "; blue tint: free at the {:.0} m slice ({:.0} m clearance){}; grey: candidates",
+            r.skeleton_alt_amsl_m,
+            scene.clearance_m,
+            if scene.skeleton_m.is_empty() {
+                ""
+            } else {
+                ", dark blue: its skeleton"
+            }
         );
     }
     root.draw(&Text::new(

@@ -5,29 +5,35 @@
 //! per canvas pixel, so a large DEM is downsampled, never drawn at full resolution.
 //!
 //! ```text
-//! Scene (terrain, flown path, optional planner route)
+//! Scene (terrain, flown path, optional planner route and its skeleton)
+//!   [+ Imagery::open(FILE) -> Scene::drape_imagery: the image on the map's pixels]
 //!   --map_png---------> NAME.map.png
 //!   --profile_png-----> NAME.profile.png
 //!   --convergence_png-> NAME.convergence.png
 //! write_pictures: the three files, each written to a temporary file and renamed
+//! write_png: one picture, the same way (`mavplan render`)
 //! ```
 //!
 //! Text is drawn with the DejaVu Sans font shipped in `assets/fonts/` (its licence is
 //! beside it) and compiled into the binary, so pictures have labels on any machine.
 
 mod convergence;
+mod imagery;
 mod map;
 mod profile;
+mod skeleton;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 pub use convergence::{CONVERGENCE_SIZE, convergence_png};
-pub use map::{MAP_SIZE, MapLayout, map_png, map_png_with_layout};
-pub use profile::{PROFILE_SIZE, profile_png};
+pub use imagery::{Drape, Imagery};
+pub use map::{MAP_SIZE, MapLayout, map_layout, map_png, map_png_with_layout};
+pub use profile::{PROFILE_SIZE, ProfileLayout, profile_png, profile_png_with_layout};
+pub use skeleton::skeleton_segments;
 
 use crate::mission::build::default_loiter_radius_m;
-use crate::mission::flight::{FlightSettings, build_flight};
+use crate::mission::flight::{FlightPart, FlightSettings, build_flight};
 use crate::mission::flight_path::AltMode;
 use crate::mission::mission_check::MissionCheck;
 use crate::mission::{Aircraft, Mission};
@@ -40,6 +46,9 @@ use crate::terrain::{ElevationGrid, Ground, LocalFrame};
 pub enum RenderError {
     #[error("the mission has no flown path to draw: {0}")]
     Mission(String),
+    /// The `--imagery` file cannot be draped (bad input, not an output failure).
+    #[error("imagery {path}: {reason}")]
+    Imagery { path: String, reason: String },
     #[error("drawing failed: {0}")]
     Draw(String),
     #[error("PNG encoding failed: {0}")]
@@ -98,7 +107,8 @@ pub struct FlownWaypoint {
     pub loiter_radius_m: Option<f64>,
 }
 
-/// One point of the flown path (legs and fillets), with the distance flown to it.
+/// One point of the flown path, with the horizontal distance flown to it (round
+/// every helix and loiter circle too).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlownSample {
     pub x_m: f64,
@@ -107,6 +117,8 @@ pub struct FlownSample {
     pub alt_amsl_m: f64,
     /// Ground under the sample, metres AMSL (NaN where unknown).
     pub ground_m: f64,
+    /// The piece of the flight it is on (take-off, leg, turn, helix, loiter, ...).
+    pub part: FlightPart,
 }
 
 /// Everything the pictures show.
@@ -125,6 +137,11 @@ pub struct Scene<'a> {
     pub marks: Vec<Mark>,
     /// The check's lowest clearance and where it is (local metres).
     pub min_clearance: Option<(f64, [f64; 2])>,
+    /// The planner's skeleton at the route's slice, as segments in local metres
+    /// (empty without a planner route).
+    pub skeleton_m: Vec<[[f64; 2]; 2]>,
+    /// An image draped over the map's hillshade ([`Scene::drape_imagery`]).
+    pub drape: Option<Drape>,
 }
 
 impl<'a> Scene<'a> {
@@ -164,20 +181,34 @@ impl<'a> Scene<'a> {
         let step = (flight.length_m() / 2000.0)
             .max(0.5 * ground.cell_m())
             .max(1.0);
-        let mut flown = Vec::new();
-        let mut dist_m = 0.0;
-        let mut last: Option<(f64, f64)> = None;
-        for q in flight.drawn_path(step, ground) {
-            if let Some((px, py)) = last {
-                dist_m += (q[0] - px).hypot(q[1] - py);
+        // The flight's own probes (no lateral margin: the track itself), with the
+        // piece each is on; in the terrain frame the altitude is over the ground there,
+        // and a probe over unknown ground has no altitude to draw.
+        let mut flown: Vec<FlownSample> = Vec::new();
+        for p in flight.probes(step, 0.0) {
+            let ground_m = ground.elevation_m(p.x_m, p.y_m).unwrap_or(f64::NAN);
+            let alt_amsl_m = if p.agl { ground_m + p.alt_m } else { p.alt_m };
+            if !alt_amsl_m.is_finite() {
+                continue;
             }
-            last = Some((q[0], q[1]));
+            let dist_m = flown
+                .last()
+                .map_or(0.0, |q| q.dist_m + (p.x_m - q.x_m).hypot(p.y_m - q.y_m));
+            // A vertical climb is probed twice per height (two crossings), and pieces
+            // meet at a shared point: each position once.
+            if flown
+                .last()
+                .is_some_and(|q| q.x_m == p.x_m && q.y_m == p.y_m && q.alt_amsl_m == alt_amsl_m)
+            {
+                continue;
+            }
             flown.push(FlownSample {
-                x_m: q[0],
-                y_m: q[1],
+                x_m: p.x_m,
+                y_m: p.y_m,
                 dist_m,
-                alt_amsl_m: q[2],
-                ground_m: ground.elevation_m(q[0], q[1]).unwrap_or(f64::NAN),
+                alt_amsl_m,
+                ground_m,
+                part: p.part,
             });
         }
         let mut marks = Vec::new();
@@ -205,11 +236,13 @@ impl<'a> Scene<'a> {
             marks,
             min_clearance: check
                 .and_then(|c| Some((c.report.min_clearance_m?, c.report.min_clearance_at_m?))),
+            skeleton_m: Vec::new(),
+            drape: None,
         })
     }
 
     /// The scene of a planned mission: the mission as flown, the planner's route and
-    /// candidates, and the request's S, D and G.
+    /// candidates, the skeleton at its slice, and the request's S, D and G.
     pub fn of_planned(
         name: &str,
         terrain: &'a Terrain,
@@ -245,7 +278,28 @@ impl<'a> Scene<'a> {
                 y_m: y,
             })
             .collect();
+        // The skeleton as the planner made it for this request, over the map's view
+        // (the layout does not depend on the skeleton).
+        let plan_req = crate::pipeline::planner_request(terrain, request)
+            .map_err(|e| RenderError::Mission(e.to_string()))?;
+        let l = map_layout(&s);
+        s.skeleton_m = skeleton_segments(
+            &terrain.grid,
+            &plan_req,
+            planned.route_local.skeleton_alt_amsl_m,
+            (l.x_min_m, l.y_min_m(), l.x_max_m(), l.y_max_m),
+        );
         Ok(s)
+    }
+
+    /// Drape `imagery` over the map's hillshade: read it once for this scene's map
+    /// layout. Returns the share of the map the image covers (0: it misses the map,
+    /// which is then drawn as without it).
+    pub fn drape_imagery(&mut self, imagery: &Imagery) -> Result<f64, RenderError> {
+        let drape = imagery.drape(self.frame, &map_layout(self))?;
+        let coverage = drape.coverage();
+        self.drape = Some(drape);
+        Ok(coverage)
     }
 }
 
@@ -285,20 +339,22 @@ pub fn write_pictures(scene: &Scene, out_dir: &Path) -> Result<Pictures, RenderE
     let profile = profile_png(scene)?;
     let conv = scene.route.map(convergence_png).transpose()?;
     let target = |ext: &str| out_dir.join(format!("{}.{ext}", scene.name));
-    let write = |path: PathBuf, bytes: &[u8]| {
-        crate::io_util::write_atomic(&path, bytes)
-            .map(|()| path.clone())
-            .map_err(|source| RenderError::Io {
-                path: path.display().to_string(),
-                source,
-            })
-    };
+    let write = |path: PathBuf, bytes: &[u8]| write_png(&path, bytes).map(|()| path);
     Ok(Pictures {
         map: write(target("map.png"), &map)?,
         profile: write(target("profile.png"), &profile)?,
         convergence: conv
             .map(|c| write(target("convergence.png"), &c))
             .transpose()?,
+    })
+}
+
+/// Write one picture's bytes to `path` through a temporary file renamed into place, so
+/// no partial picture is ever left.
+pub fn write_png(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
+    crate::io_util::write_atomic(path, bytes).map_err(|source| RenderError::Io {
+        path: path.display().to_string(),
+        source,
     })
 }
 
