@@ -17,6 +17,7 @@ pub mod dem;
 pub mod download;
 pub mod link_args;
 pub mod plan;
+pub mod render;
 pub mod route;
 pub mod sim_vehicle;
 pub mod skeleton;
@@ -56,6 +57,10 @@ pub enum Command {
     /// Check a mission file against the terrain: every leg, turn and loiter.
     #[command(after_help = EXIT_CODES)]
     Check(check::CheckArgs),
+    /// Draw the map (and with --profile the altitude profile) of a mission file,
+    /// checked as `check` checks it.
+    #[command(after_help = EXIT_CODES)]
+    Render(render::RenderArgs),
     /// Plan a terrain-following B-spline route (skeleton candidates + PSO).
     #[command(after_help = EXIT_CODES)]
     Route(Box<route::RouteArgs>),
@@ -140,6 +145,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::SimVehicle(a) => sim_vehicle::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Check(a) => check::run(a),
+        Command::Render(a) => render::run(a),
         Command::Plan(a) => plan::run(*a),
         Command::Skeleton(a) => skeleton::run(a),
         Command::Route(a) => route::run(*a),

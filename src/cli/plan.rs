@@ -17,7 +17,7 @@ use crate::pipeline::{
     MissionError, MissionRequest, PlannedMission, Terrain, plan_mission, takeoff_advice,
     write_mission_files,
 };
-use crate::render::{Scene, write_pictures};
+use crate::render::{Imagery, Scene, write_pictures};
 
 #[derive(Debug, Args)]
 pub struct PlanCmdArgs {
@@ -31,6 +31,13 @@ pub struct PlanCmdArgs {
     /// Do not draw NAME.map.png, NAME.profile.png and NAME.convergence.png.
     #[arg(long)]
     pub no_pictures: bool,
+    /// A georeferenced RGB image (any GDAL raster of 3 8-bit bands, any CRS) to drape
+    /// over the hillshade on NAME.map.png.
+    #[arg(long, value_name = "FILE", conflicts_with = "no_pictures")]
+    pub imagery: Option<PathBuf>,
+    /// No progress spinner or bar (they are drawn on stderr only when it is a terminal).
+    #[arg(short, long)]
+    pub quiet: bool,
 }
 
 /// A library failure as the CLI reports it: exit 3 for bad input, 4 for no safe plan.
@@ -72,8 +79,19 @@ pub fn pso_bar() -> indicatif::ProgressBar {
 pub fn run(a: PlanCmdArgs) -> CliResult {
     let job = job(a.spec.as_deref(), a.opts)?;
     let name = &job.name;
-    let terrain = open_terrain(&job.dem, false)?;
-    let bar = pso_bar();
+    // A bad image is found before the planning, not after it.
+    let imagery = a
+        .imagery
+        .as_deref()
+        .map(Imagery::open)
+        .transpose()
+        .or_exit(Exit::BadInput)?;
+    let terrain = open_terrain(&job.dem, a.quiet)?;
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        pso_bar()
+    };
     let result = plan_mission(&terrain, &job.request, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
@@ -104,8 +122,17 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
     // The pictures come after the mission files (each written whole, by rename): a
     // picture that cannot be drawn never costs the operator the mission itself.
     if !a.no_pictures {
-        Scene::of_planned(name, &terrain, &planned, &job.request)
-            .and_then(|scene| write_pictures(&scene, &job.out_dir))
+        let mut scene = Scene::of_planned(name, &terrain, &planned, &job.request)
+            .map_err(|e| Failure::msg(Exit::Output, format!("pictures: {e}")))?;
+        if let Some(img) = &imagery {
+            let cover = scene
+                .drape_imagery(img)
+                .map_err(|e| Failure::msg(Exit::Output, format!("pictures: {e}")))?;
+            if cover == 0.0 {
+                errln!("note: the imagery does not reach the map; it is drawn without it");
+            }
+        }
+        write_pictures(&scene, &job.out_dir)
             .map_err(|e| Failure::msg(Exit::Output, format!("pictures: {e}")))?;
     }
     summary(name, &job.out_dir, &planned, &job.request)?;
