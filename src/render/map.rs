@@ -494,20 +494,21 @@ where
         "{}: route over {}",
         scene.name,
         if scene.drape.is_some() {
-            "imagery (shaded by the terrain)"
+            "imagery"
         } else {
             "terrain"
         }
     );
     if let Some(r) = scene.route {
+        // Short enough to fit the 1000 px canvas in one line.
         title += &format!(
-            "; blue tint: free at the {:.0} m slice ({:.0} m clearance){}; grey: candidates",
+            "; tint: free at {:.0} m ({:.0} m clearance){}; grey: candidates",
             r.skeleton_alt_amsl_m,
             scene.clearance_m,
             if scene.skeleton_m.is_empty() {
                 ""
             } else {
-                ", dark blue: its skeleton"
+                "; dark blue: skeleton"
             }
         );
     }

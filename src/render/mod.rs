@@ -298,7 +298,10 @@ impl<'a> Scene<'a> {
     pub fn drape_imagery(&mut self, imagery: &Imagery) -> Result<f64, RenderError> {
         let drape = imagery.drape(self.frame, &map_layout(self))?;
         let coverage = drape.coverage();
-        self.drape = Some(drape);
+        // An image that misses the map is not drawn, nor named in the title.
+        if coverage > 0.0 {
+            self.drape = Some(drape);
+        }
         Ok(coverage)
     }
 }
