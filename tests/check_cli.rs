@@ -372,3 +372,39 @@ fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
         "{line}: by hand {by_hand:.1}"
     );
 }
+
+/// `-v` logs the stages on stderr and leaves stdout (the report, or its JSON) as it is.
+#[test]
+fn verbose_logs_go_to_stderr_and_leave_the_report_alone() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let run = |verbose: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_mavplan"));
+        if verbose {
+            c.arg("-v");
+        }
+        c.arg("check")
+            .arg(root.join("tests/fixtures/helix_low_over_a_wall.waypoints"))
+            .arg("--dem")
+            .arg(root.join("dem/exploradores_aster30m_utm18s.tif"))
+            .args([
+                "--clearance",
+                "90",
+                "--ceiling",
+                "1870",
+                "--turn-radius",
+                "200",
+                "--json",
+            ])
+            .output()
+            .unwrap()
+    };
+    let (quiet, loud) = (run(false), run(true));
+    assert_eq!(quiet.stdout, loud.stdout);
+    assert_eq!(quiet.status.code(), loud.status.code());
+    let err = String::from_utf8_lossy(&loud.stderr);
+    assert!(
+        err.contains("INFO terrain:") && err.contains("cells of"),
+        "{err}"
+    );
+    assert!(!String::from_utf8_lossy(&quiet.stderr).contains("INFO"));
+}

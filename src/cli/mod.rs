@@ -42,6 +42,10 @@ Exit codes:
     after_help = EXIT_CODES
 )]
 pub struct Cli {
+    /// Log what each stage did and how long it took, on stderr (-v), and the
+    /// candidates tried (-vv: each climb-out variant and its problems).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -112,6 +116,20 @@ pub fn main() -> i32 {
             };
         }
     };
+    if cli.verbose > 0 {
+        let level = if cli.verbose == 1 {
+            tracing::Level::INFO
+        } else {
+            tracing::Level::DEBUG
+        };
+        // Logs go to stderr, so they never mix with a report or JSON on stdout.
+        tracing_subscriber::fmt()
+            .with_max_level(level)
+            .with_writer(std::io::stderr)
+            .with_ansi(false)
+            .with_target(false)
+            .init();
+    }
     match run(cli) {
         Ok(()) => 0,
         Err(f) if f.is_closed_stdout() => 0,

@@ -405,7 +405,18 @@ impl Link {
                     total,
                     retries,
                 }),
-                Event::Stats(s) => stats = Some(s),
+                Event::Stats(s) => {
+                    tracing::info!(
+                        "link: {:?} list: {:.0} ms, {} resend(s), round trip {}, step timeout {:.0} ms",
+                        s.list,
+                        s.elapsed_ms,
+                        s.retries,
+                        s.rtt_ms
+                            .map_or("not measured".into(), |r| format!("{r:.1} ms")),
+                        s.step_timeout_ms
+                    );
+                    stats = Some(s)
+                }
                 Event::Finished(r) => {
                     let stats = stats.unwrap_or(TransferStats {
                         list,

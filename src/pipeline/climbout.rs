@@ -109,8 +109,23 @@ pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidat
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut tried = Vec::with_capacity(keyed.len());
-    for (_, m) in keyed {
+    for (len_m, m) in keyed {
         let c = ctx.check(m)?;
+        tracing::debug!(
+            "candidate of {:.0} m flown ({} items): {}",
+            len_m,
+            c.mission.items.len(),
+            if c.check.ok() {
+                "passes".to_string()
+            } else {
+                c.check
+                    .problems
+                    .iter()
+                    .map(|p| p.message.as_str())
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            }
+        );
         if c.check.ok() {
             return Ok(Some(c));
         }

@@ -64,8 +64,21 @@ impl Terrain {
 
     /// The terrain of a DEM already opened.
     pub fn from_dem(dem: &Dem) -> Result<Terrain, TerrainError> {
+        let clock = Instant::now();
         let (grid, frame) = dem.elevation_grid()?;
         let source = dem.source_ground(&grid, &frame)?;
+        tracing::info!(
+            "terrain: {} x {} cells of {:.1} m in the local frame{}, {:.3} s",
+            grid.raster.width,
+            grid.raster.height,
+            grid.cell_m(),
+            if source.is_some() {
+                " (resampled; checks read the DEM's own pixels)"
+            } else {
+                ""
+            },
+            clock.elapsed().as_secs_f64()
+        );
         Ok(Terrain {
             grid,
             frame,
@@ -626,7 +639,34 @@ pub fn plan_mission(
     progress: Progress,
 ) -> Result<PlannedMission, MissionError> {
     let (route_local, route) = plan_route_on(t, r, progress)?;
+    let s = &route_local.times;
+    tracing::info!(
+        "planner: slice {:.0} m AMSL, {} candidates, J_cost {:.4}; free {:.3} s, thinning \
+         {:.3} s, graph {:.3} s, candidates {:.3} s, swarm {:.3} s",
+        route_local.skeleton_alt_amsl_m,
+        route_local.candidates.len(),
+        route_local.cost.j_cost,
+        s.free_s,
+        s.thinning_s,
+        s.graph_s,
+        s.candidates_s,
+        s.pso_s
+    );
+    for n in &route_local.notes {
+        tracing::info!("planner: {n}");
+    }
     let checked = mission_from_curve(t, r, &route_local.samples_m)?;
+    tracing::info!(
+        "mission: {} items, waypoints {:.3} s, climb-out, ends and check {:.3} s, {}",
+        checked.mission.items.len(),
+        checked.waypoints_s,
+        checked.check_s,
+        if checked.check.ok() {
+            "passes".to_string()
+        } else {
+            format!("{} problem(s)", checked.check.problems.len())
+        }
+    );
     let planned = PlannedMission {
         mission: checked.mission,
         route,
