@@ -327,10 +327,12 @@ fn a_fixed_wing_takeoff_climbing_1600_m_toward_the_ridge_fails_with_place_and_nu
 /// 26 m there after 90 m earlier; the check then started the clearance where the
 /// climb first had it, and had measured that only over each probe's along-track
 /// rectangle, which on a curve reaches further and said "not yet" until past the wall.
-#[test]
-fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
+/// `mavplan [before...] check` of the helix fixture on Exploradores with its limits,
+/// then `after`.
+fn check_helix_over_the_wall(before: &[&str], after: &[&str]) -> std::process::Output {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let out = Command::new(env!("CARGO_BIN_EXE_mavplan"))
+    Command::new(env!("CARGO_BIN_EXE_mavplan"))
+        .args(before)
         .arg("check")
         .arg(root.join("tests/fixtures/helix_low_over_a_wall.waypoints"))
         .arg("--dem")
@@ -343,8 +345,14 @@ fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
             "--turn-radius",
             "200",
         ])
+        .args(after)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+#[test]
+fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
+    let out = check_helix_over_the_wall(&[], &[]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_ne!(out.status.code(), Some(0), "{stdout}");
     assert!(
@@ -376,27 +384,9 @@ fn a_helix_that_loses_the_clearance_it_had_over_the_wall_fails() {
 /// `-v` logs the stages on stderr and leaves stdout (the report, or its JSON) as it is.
 #[test]
 fn verbose_logs_go_to_stderr_and_leave_the_report_alone() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let run = |verbose: bool| {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_mavplan"));
-        if verbose {
-            c.arg("-v");
-        }
-        c.arg("check")
-            .arg(root.join("tests/fixtures/helix_low_over_a_wall.waypoints"))
-            .arg("--dem")
-            .arg(root.join("dem/exploradores_aster30m_utm18s.tif"))
-            .args([
-                "--clearance",
-                "90",
-                "--ceiling",
-                "1870",
-                "--turn-radius",
-                "200",
-                "--json",
-            ])
-            .output()
-            .unwrap()
+        let before: &[&str] = if verbose { &["-v"] } else { &[] };
+        check_helix_over_the_wall(before, &["--json"])
     };
     let (quiet, loud) = (run(false), run(true));
     assert_eq!(quiet.stdout, loud.stdout);

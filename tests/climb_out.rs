@@ -23,20 +23,24 @@ const N: usize = 300; // 9 km square
 const START: [f64; 2] = [X0 + 4500.0, Y0 - 8000.0];
 const RIDGE_Y: f64 = Y0 - 6000.0;
 
-/// A 500 m plain with a wall of 1200 m, three cells thick, across it at RIDGE_Y.
-fn terrain() -> Terrain {
+/// A 500 m plain with an east-west band `height_m` high across it: the rows whose
+/// centre's y is `in_band`.
+fn plain_with_band(in_band: impl Fn(f64) -> bool, height_m: f32) -> Terrain {
     let mut h = vec![500f32; N * N];
     for r in 0..N {
         let y = Y0 - (r as f64 + 0.5) * CELL;
-        if (y - RIDGE_Y).abs() < 1.5 * CELL {
-            for c in 0..N {
-                h[r * N + c] = 1200.0;
-            }
+        if in_band(y) {
+            h[r * N..(r + 1) * N].fill(height_m);
         }
     }
     let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
     let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
     Terrain::from_parts(grid, frame)
+}
+
+/// A 500 m plain with a wall of 1200 m, three cells thick, across it at RIDGE_Y.
+fn terrain() -> Terrain {
+    plain_with_band(|y| (y - RIDGE_Y).abs() < 1.5 * CELL, 1200.0)
 }
 
 fn at(t: &Terrain, x: f64, y: f64) -> Wgs84 {
@@ -437,19 +441,42 @@ fn vertical_take_off_beside_a_bank(east: bool) {
 /// A 500 m plain with a gully 150 m deep across the take-off line, 90 to 240 m north of
 /// the start (five 30 m cells).
 fn gully_terrain() -> Terrain {
-    let mut h = vec![500f32; N * N];
-    for r in 0..N {
-        let y = Y0 - (r as f64 + 0.5) * CELL;
-        let d = y - START[1];
-        if (90.0..=240.0).contains(&d) {
-            for c in 0..N {
-                h[r * N + c] = 350.0;
-            }
-        }
-    }
-    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
-    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
-    Terrain::from_parts(grid, frame)
+    plain_with_band(|y| (90.0..=240.0).contains(&(y - START[1])), 350.0)
+}
+
+/// A fixed wing's NAV_TAKEOFF from START (ground 500 m) to `takeoff_m` relative, then
+/// NAV_LOITER_UNLIM at `far` at `far_m` relative, checked with a 150 m clearance and a
+/// 30 m lateral margin.
+fn check_takeoff_then_loiter(
+    t: &Terrain,
+    takeoff_m: f64,
+    far: Wgs84,
+    far_m: f64,
+) -> mavplan::mission::mission_check::MissionCheck {
+    let s = at(t, START[0], START[1]);
+    let mut m = Mission::new(Firmware::ArduPilot, mav_type::FIXED_WING);
+    m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_TAKEOFF,
+        s.lat_deg,
+        s.lon_deg,
+        takeoff_m,
+        AltFrame::Relative,
+        [15.0, 0.0, 0.0, f32::NAN],
+    ));
+    m.items.push(MissionItem::nav(
+        cmd::NAV_LOITER_UNLIM,
+        far.lat_deg,
+        far.lon_deg,
+        far_m,
+        AltFrame::Relative,
+        [0.0, 0.0, 0.0, f32::NAN],
+    ));
+    let mut r = MissionRequest::new(s, far, far, 150.0, 2500.0, VehicleKind::FixedWing);
+    r.lateral_margin_m = 30.0;
+    let a = Aircraft::defaults(VehicleKind::FixedWing);
+    let limits = check_limits(t, &r);
+    check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap()
 }
 
 #[test]
@@ -465,50 +492,16 @@ fn a_climb_out_over_a_gully_does_not_start_the_clearance_there() {
     // 583 m above the plain where the clearance starts to hold
     // (30 + 150 / (0.24 tan 12°) = 2971 m from the launch).
     let t = gully_terrain();
-    let s = at(&t, START[0], START[1]);
     let far = at(&t, START[0], START[1] + 282.0 + 3000.0);
     let top_alt = 60.0 + 3000.0 * 11f64.to_radians().tan();
-    let mut m = Mission::new(Firmware::ArduPilot, mav_type::FIXED_WING);
-    m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
-    m.items.push(MissionItem::nav(
-        cmd::NAV_TAKEOFF,
-        s.lat_deg,
-        s.lon_deg,
-        60.0,
-        AltFrame::Relative,
-        [15.0, 0.0, 0.0, f32::NAN],
-    ));
-    m.items.push(MissionItem::nav(
-        cmd::NAV_LOITER_UNLIM,
-        far.lat_deg,
-        far.lon_deg,
-        top_alt,
-        AltFrame::Relative,
-        [0.0, 0.0, 0.0, f32::NAN],
-    ));
-    let mut r = MissionRequest::new(s, far, far, 150.0, 2500.0, VehicleKind::FixedWing);
-    r.lateral_margin_m = 30.0;
-    let a = Aircraft::defaults(VehicleKind::FixedWing);
-    let limits = check_limits(&t, &r);
-    let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+    let c = check_takeoff_then_loiter(&t, 60.0, far, top_alt);
     assert!(c.ok(), "{:?}", c.problems);
 }
 
 /// The plain with a ridge three cells thick across the take-off line, `top_m` high,
 /// its middle 1500 m north of the start.
 fn ridge_at_1500(top_m: f32) -> Terrain {
-    let mut h = vec![500f32; N * N];
-    for r in 0..N {
-        let y = Y0 - (r as f64 + 0.5) * CELL;
-        if (y - (START[1] + 1500.0)).abs() < 1.5 * CELL {
-            for c in 0..N {
-                h[r * N + c] = top_m;
-            }
-        }
-    }
-    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
-    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
-    Terrain::from_parts(grid, frame)
+    plain_with_band(|y| (y - (START[1] + 1500.0)).abs() < 1.5 * CELL, top_m)
 }
 
 #[test]
@@ -523,31 +516,8 @@ fn on_the_climb_out_the_height_needed_grows_with_the_distance_from_the_launch() 
     let s_xy = START;
     for (top, ok) in [(700f32, true), (780f32, false)] {
         let t = ridge_at_1500(top);
-        let s = at(&t, s_xy[0], s_xy[1]);
         let far = at(&t, s_xy[0], s_xy[1] + 5000.0);
-        let mut m = Mission::new(Firmware::ArduPilot, mav_type::FIXED_WING);
-        m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
-        m.items.push(MissionItem::nav(
-            cmd::NAV_TAKEOFF,
-            s.lat_deg,
-            s.lon_deg,
-            600.0,
-            AltFrame::Relative,
-            [15.0, 0.0, 0.0, f32::NAN],
-        ));
-        m.items.push(MissionItem::nav(
-            cmd::NAV_LOITER_UNLIM,
-            far.lat_deg,
-            far.lon_deg,
-            600.0,
-            AltFrame::Relative,
-            [0.0, 0.0, 0.0, f32::NAN],
-        ));
-        let mut r = MissionRequest::new(s, far, far, 150.0, 2500.0, VehicleKind::FixedWing);
-        r.lateral_margin_m = 30.0;
-        let a = Aircraft::defaults(VehicleKind::FixedWing);
-        let limits = check_limits(&t, &r);
-        let c = check_mission(&m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
+        let c = check_takeoff_then_loiter(&t, 600.0, far, 600.0);
         assert_eq!(c.ok(), ok, "ridge {top}: {:?}", c.problems);
         if !ok {
             let p = c
