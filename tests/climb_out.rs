@@ -535,3 +535,99 @@ fn on_the_climb_out_the_height_needed_grows_with_the_distance_from_the_launch() 
         }
     }
 }
+
+/// Where a canyon's climb-out leads, relative to START: the take-off top (60 m at 12°,
+/// 282.3 m north), and the end of a straight canyon from there 15° east of north,
+/// 1750 m long.
+fn canyon_top() -> [f64; 2] {
+    [0.0, 60.0 / 12f64.to_radians().tan()]
+}
+
+fn canyon_end() -> [f64; 2] {
+    let top = canyon_top();
+    let (s, c) = 15f64.to_radians().sin_cos();
+    [top[0] + 1750.0 * s, top[1] + 1750.0 * c]
+}
+
+/// A plateau at 1500 m cut by a canyon floored at 500 m, 300 m wide: north from 300 m
+/// south of START to the take-off top, then 15° east of north to `canyon_end`, which
+/// lies in a round basin of 750 m radius.
+fn canyon_terrain() -> Terrain {
+    let dist_to_segment = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        let (vx, vy) = (b[0] - a[0], b[1] - a[1]);
+        let t = (((p[0] - a[0]) * vx + (p[1] - a[1]) * vy) / (vx * vx + vy * vy)).clamp(0.0, 1.0);
+        (p[0] - a[0] - t * vx).hypot(p[1] - a[1] - t * vy)
+    };
+    let (top, end) = (canyon_top(), canyon_end());
+    let mut h = vec![1500f32; N * N];
+    for r in 0..N {
+        for c in 0..N {
+            let p = [
+                X0 + (c as f64 + 0.5) * CELL - START[0],
+                Y0 - (r as f64 + 0.5) * CELL - START[1],
+            ];
+            let open = dist_to_segment(p, [0.0, -300.0], top) <= 150.0
+                || dist_to_segment(p, top, end) <= 150.0
+                || (p[0] - end[0]).hypot(p[1] - end[1]) <= 750.0;
+            if open {
+                h[r * N + c] = 500.0;
+            }
+        }
+    }
+    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    Terrain::from_parts(grid, frame)
+}
+
+#[test]
+fn a_climb_out_follows_a_canyon_off_the_take_off_line_to_a_basin_wide_enough_to_circle() {
+    // The route flies north at 2000 m over the plateau (clearance 150 m: 1650 m is
+    // needed). From the take-off top at 560 m that is 1440 m of climb: 6.8 km straight
+    // at 12°, or a helix. The canyon is too narrow for a 300 m circle (300 m wide, 30 m
+    // lateral margin) until the basin, 1750 m along it, and it bends 15° off the
+    // take-off line at the top: a lead straight north leaves it (1000 m on, the
+    // canyon's axis is 268 m east of the take-off line) and so does one turned 30°.
+    // By hand, the circles that fit: tangent to the canyon's axis 1500 m or more along
+    // it (250 m before its end, the circle's far side is 250² + 300² = 390² m from the
+    // basin's centre, 390 + 300 + 30 = 720 m < 750 m); one 1250 m along reaches 883 m.
+    let t = canyon_terrain();
+    let mut r = request(&t);
+    r.aircraft.turn_radius_m = 300.0;
+    let curve: Vec<[f64; 3]> = (0..=400)
+        .map(|i| [START[0], START[1] + 15.0 * i as f64, 2000.0])
+        .collect();
+    let checked = mission_from_curve(&t, &r, &curve).unwrap();
+    assert!(checked.check.ok(), "{:?}", checked.check.problems);
+    let m = &checked.mission;
+    let local = |it: &MissionItem| {
+        let p = t
+            .frame
+            .to_local(Wgs84::new(it.lat_deg(), it.lon_deg()).unwrap())
+            .unwrap();
+        [p.0 - START[0], p.1 - START[1]]
+    };
+    let helix = m
+        .items
+        .iter()
+        .find(|i| i.command == cmd::NAV_LOITER_TO_ALT)
+        .expect("a loiter-to-altitude climb");
+    let (c, end) = (local(helix), canyon_end());
+    assert!(
+        (c[0] - end[0]).hypot(c[1] - end[1]) + 300.0 + 30.0 <= 750.0,
+        "the helix round {c:?} does not lie in the basin round {end:?}"
+    );
+    // The lead to it follows the canyon: its waypoint lies on the canyon's axis.
+    let lead = m
+        .items
+        .iter()
+        .take_while(|i| i.command != cmd::NAV_LOITER_TO_ALT)
+        .find(|i| i.command == cmd::NAV_WAYPOINT)
+        .expect("a lead waypoint before the helix");
+    let (p, top) = (local(lead), canyon_top());
+    let along = [(end[0] - top[0]) / 1750.0, (end[1] - top[1]) / 1750.0];
+    let off = ((p[0] - top[0]) * along[1] - (p[1] - top[1]) * along[0]).abs();
+    assert!(
+        off < 120.0,
+        "the lead waypoint {p:?} is {off} m off the canyon's axis"
+    );
+}

@@ -308,3 +308,51 @@ fn a_no_fly_square_across_the_line_is_flown_round_and_a_flight_into_it_fails() {
         "{at_m:?}: where it enters"
     );
 }
+
+#[test]
+fn rally_points_on_a_cliff_edge_keep_the_clearance_where_the_file_puts_them() {
+    // Found on the corpus (exploradores-02): a rally point along a leg whose loiter
+    // circle's edge lay on a cliff was refused by the check by a hair. Its altitude was
+    // worked out at the exact position; the file holds it rounded to 1e-7° (up to 4 mm
+    // here), and on a cliff rising 100 m per metre that moves the highest ground under
+    // the circle by decimetres, more than the centimetre of file rounding.
+    // The cliff: the cells east of the route rise from the plain to 3500 m between two
+    // cell centres 30 m apart, and the route runs north 29.8 m west of the lower
+    // centre. A multirotor's circle is its 30 m lateral margin, read over the 24-gon
+    // circumscribed about it (a vertex due east, at 30 / cos 7.5° = 30.258 m): it
+    // reaches 0.458 m up the cliff, 45.8 m above the plain.
+    let c_low = 150usize;
+    let x_low = X0 + (c_low as f64 + 0.5) * CELL;
+    let t = terrain(|x, _| if x > x_low + 1.0 { 3000.0 } else { 0.0 });
+    // The route north is nearly a meridian, so every point on it rounds by about the same
+    // fraction of 1e-7° of longitude (7.6 mm here): eight routes 1 mm apart take every
+    // rounding, some of them towards the cliff by more than the 0.1 mm the centimetre
+    // covers there.
+    for k in 0..8 {
+        let s = [x_low - 29.8 + 0.001 * k as f64, Y0 - 8000.0];
+        let g = [s[0], s[1] + 7000.0];
+        let mut r = request(&t, s, g);
+        r.rally_spacing_m = 1000.0; // seven along the leg, one at the goal
+        let curve: Vec<[f64; 3]> = (0..=700)
+            .map(|i| [s[0], s[1] + 10.0 * i as f64, 1200.0])
+            .collect();
+        let c = mission_from_curve(&t, &r, &curve).unwrap();
+        assert!(c.check.ok(), "route {k}: {:?}", c.check.problems);
+        let m = &c.mission;
+        assert!(m.rally.len() >= 7, "{:?}", m.rally);
+        // Each is 150 m above the highest ground its circle reaches as written, within
+        // the file rounding, by the cliff's 100 m/m.
+        for rp in &m.rally {
+            let p = local(&t, rp.lat_deg(), rp.lon_deg());
+            let reach = p[0] + 30.0 / (std::f64::consts::PI / 24.0).cos() - x_low;
+            assert!((0.45..0.47).contains(&reach), "{p:?}");
+            let high = 100.0 * reach;
+            let above_plain = f64::from(rp.alt_m) - 150.0;
+            assert!(
+                above_plain >= high && above_plain < high + 0.1,
+                "route {k}, rally point at {p:?}: {above_plain} m above the plain for {high} m \
+                 of cliff"
+            );
+        }
+    }
+}

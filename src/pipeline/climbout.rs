@@ -24,6 +24,21 @@ use super::{MissionError, Terrain};
 /// files never tips one over (the waypoint step uses the same).
 const LIMIT_MARGIN_DEG: f64 = 0.1;
 
+/// The lattice of straight leads before a climb-out helix: lengths `LEAD_STEP_M` apart
+/// up to `LEAD_STEPS` of them (5 km), headings `LEAD_TURN_STEP_DEG` apart up to
+/// `LEAD_TURNS` of them either side of the take-off line (75°). A quarter of a 1 km
+/// circle's diameter and a sixth of a right angle: coarse enough to screen in a
+/// fraction of a second, fine enough to find a gap between valley walls.
+const LEAD_STEP_M: f64 = 250.0;
+const LEAD_STEPS: usize = 20;
+const LEAD_TURN_STEP_DEG: f64 = 15.0;
+const LEAD_TURNS: i32 = 5;
+
+/// How many climb-outs that pass the screen are checked whole before the search gives
+/// up: the whole missions differ only in their climb-outs, so when the first few fail
+/// beyond the climb-out, so do the rest.
+const WHOLE_CHECKS: usize = 3;
+
 /// A mission and its check, as read back from its `.plan` text.
 pub(crate) struct Candidate {
     pub mission: Mission,
@@ -115,16 +130,7 @@ pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidat
             "candidate of {:.0} m flown ({} items): {}",
             len_m,
             c.mission.items.len(),
-            if c.check.ok() {
-                "passes".to_string()
-            } else {
-                c.check
-                    .problems
-                    .iter()
-                    .map(|p| p.message.as_str())
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            }
+            problems_text(&c.check)
         );
         if c.check.ok() {
             return Ok(Some(c));
@@ -132,6 +138,101 @@ pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidat
         tried.push(c);
     }
     Ok(best(tried))
+}
+
+/// The best climb-out of `ms`, variants of a mission of `base_len` items into which
+/// each inserted its climb-out after the take-off and the speed change. A variant is
+/// screened first on its climb-out alone: the mission cut after the route's first two
+/// waypoints (so that the turn at the first one is flown), which is short to check.
+/// Variants are screened shortest first, and the first that passes the screen and then
+/// the whole check is the answer. When none does, the report comes from the best tries:
+/// those that passed the screen (their climb-out is sound, the rest of the mission is
+/// not), else the screened ones with the fewest problems.
+pub(crate) fn best_climb_out(
+    ctx: &Context,
+    base_len: usize,
+    ms: Vec<Mission>,
+) -> Result<Option<Candidate>, MissionError> {
+    let cut = |m: &Mission| {
+        let mut c = m.clone();
+        // Take-off, speed change, the climb-out's items, two route waypoints.
+        c.items
+            .truncate((m.items.len() + 4).saturating_sub(base_len));
+        c
+    };
+    let mut keyed: Vec<(f64, Mission)> = ms
+        .into_iter()
+        .map(|m| {
+            let len = build_flight(
+                &cut(&m),
+                ctx.aircraft,
+                ctx.terrain.ground(),
+                &ctx.terrain.frame,
+                &ctx.settings,
+            )
+            .map_or(f64::INFINITY, |f| f.length_m());
+            (len, m)
+        })
+        .collect();
+    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total = keyed.len();
+    let mut whole: Vec<Candidate> = Vec::new();
+    let mut screened_out: Vec<(usize, f64, Mission)> = Vec::new();
+    for (len_m, m) in keyed {
+        let screen = ctx.check(cut(&m))?;
+        if !screen.check.ok() {
+            tracing::trace!(
+                "climb-out of {:.0} m screened out: {}",
+                len_m,
+                problems_text(&screen.check)
+            );
+            screened_out.push((screen.check.problems.len(), len_m, m));
+            continue;
+        }
+        let c = ctx.check(m)?;
+        tracing::debug!(
+            "climb-out of {:.0} m passes the screen; the whole mission ({} items): {}",
+            len_m,
+            c.mission.items.len(),
+            problems_text(&c.check)
+        );
+        if c.check.ok() {
+            tracing::debug!(
+                "climb-out found after screening {} of {} variants",
+                screened_out.len() + whole.len() + 1,
+                total
+            );
+            return Ok(Some(c));
+        }
+        whole.push(c);
+        if whole.len() >= WHOLE_CHECKS {
+            break;
+        }
+    }
+    if whole.is_empty() {
+        tracing::debug!("no climb-out of {total} passes the screen");
+        screened_out.sort_by(|a, b| {
+            (a.0, a.1)
+                .partial_cmp(&(b.0, b.1))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        for (_, _, m) in screened_out.into_iter().take(WHOLE_CHECKS) {
+            whole.push(ctx.check(m)?);
+        }
+    }
+    Ok(best(whole))
+}
+
+fn problems_text(c: &MissionCheck) -> String {
+    if c.ok() {
+        "passes".to_string()
+    } else {
+        c.problems
+            .iter()
+            .map(|p| p.message.as_str())
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
 }
 
 fn best(cands: Vec<Candidate>) -> Option<Candidate> {
@@ -179,6 +280,7 @@ pub(crate) fn climb_outs(
         .to_radians()
         .tan();
     let top_alt = ctx.home.alt_amsl_m + a.takeoff_agl_m;
+    let r = a.turn_radius_m;
     let d = a.takeoff_agl_m / a.max_climb_deg.to_radians().tan();
     let top = [start[0] + u[0] * d, start[1] + u[1] * d];
     // PX4 flies param4 (yaw, degrees from north) and the line to the take-off point;
@@ -195,21 +297,26 @@ pub(crate) fn climb_outs(
     let mut straight = base.clone();
     straight.items[0] = takeoff;
     let mut out = vec![straight.clone()];
-    let r = a.turn_radius_m;
     let w = [first_wp[0], first_wp[1]];
     // The helix may start at the top of the take-off, or after a straight climb at the
-    // limit from there (out of a valley too narrow for the circle), along the take-off
-    // line or turned off it by up to 60° (where the valley bends, or a wall stands
-    // ahead within the reach of the circle).
-    let leads = [0.0, 500.0, 1000.0, 2000.0, 4000.0]
-        .into_iter()
+    // limit from there: out of a valley too narrow for the circle, down a valley that
+    // bends, or away from a wall that stands within the reach of the circle. The lead
+    // is searched on a lattice of lengths and headings off the take-off line; a turn
+    // at the top that does not fit on the take-off line at the turn radius is left out
+    // (the check would refuse it).
+    let fits = |deg: f64| r * (deg.abs().to_radians() / 2.0).tan() <= d;
+    let leads = (0..=LEAD_STEPS)
+        .map(|k| k as f64 * LEAD_STEP_M)
         .flat_map(|ext_m: f64| {
-            let turns: &[f64] = if ext_m > 0.0 {
-                &[0.0, 30.0, -30.0, 60.0, -60.0]
+            let turns: Vec<f64> = if ext_m > 0.0 {
+                (-LEAD_TURNS..=LEAD_TURNS)
+                    .map(|k| k as f64 * LEAD_TURN_STEP_DEG)
+                    .filter(|&deg| fits(deg))
+                    .collect()
             } else {
-                &[0.0]
+                vec![0.0]
             };
-            turns.iter().map(move |&deg| (ext_m, deg))
+            turns.into_iter().map(move |deg| (ext_m, deg))
         });
     for (ext_m, turn_deg) in leads {
         let (sin, cos) = turn_deg.to_radians().sin_cos();

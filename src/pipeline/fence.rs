@@ -214,7 +214,23 @@ pub(crate) fn rally_points(
                 }
             }
         }
-        let Some((amsl, q)) = best else {
+        // Held where the file puts it: the position rounded to 1e-7° moves the circle
+        // by up to a centimetre, which on a steep slope can take in one more cell of
+        // higher ground than the exact position did.
+        let best = best.and_then(|(_, q)| {
+            let g = t.frame.to_wgs84(q[0], q[1]).ok()?;
+            let stored = RallyPoint::new(g.lat_deg, g.lon_deg, 0.0, AltFrame::Relative);
+            let (x, y) = t
+                .frame
+                .to_local(Wgs84 {
+                    lat_deg: stored.lat_deg(),
+                    lon_deg: stored.lon_deg(),
+                })
+                .ok()?;
+            let amsl = need_amsl([x, y])?;
+            (amsl <= ceiling).then_some((amsl, stored))
+        });
+        let Some((amsl, stored)) = best else {
             notes.push(format!(
                 "no rally point near {:.1} km along the route{}: no loiter circle there keeps \
                  the clearance under the ceiling",
@@ -227,13 +243,12 @@ pub(crate) fn rally_points(
             ));
             continue;
         };
-        let g = t.frame.to_wgs84(q[0], q[1])?;
         // Relative to home, as QGC and Mission Planner write rally altitudes; a
         // millimetre up so that the float32 in the file is not below what was chosen.
         let rel = ((amsl - home_amsl_m) * 1000.0).ceil() / 1000.0;
         out.push(RallyPoint::new(
-            g.lat_deg,
-            g.lon_deg,
+            stored.lat_deg(),
+            stored.lon_deg(),
             rel,
             AltFrame::Relative,
         ));

@@ -507,8 +507,9 @@ pub fn mission_from_curve(
     let mut chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
         let (dx, dy) = t.frame.to_local(r.direction)?;
         let w1 = [wps_local[1].x_m, wps_local[1].y_m, geo_wps[1].alt_amsl_m];
-        let climbed = climbout::best_of(
+        let climbed = climbout::best_climb_out(
             &ctx,
+            base.items.len(),
             climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], w1)?,
         )?;
         let mut chosen = match climbed {
