@@ -21,6 +21,7 @@ use mavplan::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem,
 use mavplan::mission::{cmd, mav_type};
 use mavplan::terrain::{ElevationGrid, LocalFrame};
 use proptest::prelude::*;
+use std::sync::OnceLock;
 
 const PLAIN_M: f64 = 500.0;
 const CLEARANCE_M: f64 = 100.0;
@@ -233,9 +234,49 @@ fn no_false_pass(m: &Mission, f: &LocalFrame, grid: &ElevationGrid) -> Result<()
     Ok(())
 }
 
+/// The valid file each mutation starts from, rendered once per format and firmware.
+fn base_text(format: usize, px4: bool) -> &'static str {
+    static TEXTS: OnceLock<Vec<String>> = OnceLock::new();
+    let texts = TEXTS.get_or_init(|| {
+        FORMATS
+            .iter()
+            .flat_map(|f| {
+                [Firmware::ArduPilot, Firmware::Px4].map(|fw| f.render(&base(fw)).unwrap())
+            })
+            .collect()
+    });
+    &texts[2 * format + usize::from(px4)]
+}
+
+thread_local! {
+    /// The frame (an OSR transformation, dear to make) and the plain, made once per
+    /// test thread: a case costs the read and the check, not their set-up.
+    static GROUND: (LocalFrame, ElevationGrid) = {
+        let f = frame();
+        let g = plain(&f);
+        (f, g)
+    };
+}
+
+fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(300)
+}
+
+/// Property 1 alone, for one reader: a mutated file of its format is read or refused,
+/// never a panic. Cheap per case, so that the long runs reach millions of cases per
+/// reader (docs/reliability.md).
+fn reader_survives(format: usize, px4: bool, ms: &[Mutation]) {
+    let firmware = if px4 { Firmware::Px4 } else { Firmware::ArduPilot };
+    let bad = mutate(base_text(format, px4), ms);
+    let _ = FORMATS[format].parse(&bad, firmware);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
-        cases: std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(300),
+        cases: cases(),
         ..ProptestConfig::default()
     })]
 
@@ -247,12 +288,42 @@ proptest! {
     ) {
         let firmware = if px4 { Firmware::Px4 } else { Firmware::ArduPilot };
         let format = FORMATS[fmt];
-        let text = format.render(&base(firmware)).unwrap();
-        let bad = mutate(&text, &ms);
+        let bad = mutate(base_text(fmt, px4), &ms);
         if let Ok(m) = format.parse(&bad, firmware) {
-            let f = frame();
-            no_false_pass(&m, &f, &plain(&f))?;
+            GROUND.with(|(f, g)| no_false_pass(&m, f, g))?;
         }
+    }
+
+    #[test]
+    fn mutated_plan_files_never_panic_the_reader(
+        px4 in any::<bool>(),
+        ms in proptest::collection::vec(mutation(), 1..4),
+    ) {
+        reader_survives(0, px4, &ms);
+    }
+
+    #[test]
+    fn mutated_waypoints_files_never_panic_the_reader(
+        px4 in any::<bool>(),
+        ms in proptest::collection::vec(mutation(), 1..4),
+    ) {
+        reader_survives(1, px4, &ms);
+    }
+
+    #[test]
+    fn mutated_geojson_files_never_panic_the_reader(
+        px4 in any::<bool>(),
+        ms in proptest::collection::vec(mutation(), 1..4),
+    ) {
+        reader_survives(2, px4, &ms);
+    }
+
+    #[test]
+    fn mutated_kml_files_never_panic_the_reader(
+        px4 in any::<bool>(),
+        ms in proptest::collection::vec(mutation(), 1..4),
+    ) {
+        reader_survives(3, px4, &ms);
     }
 
     #[test]
