@@ -14,6 +14,13 @@ goal states, clearance/2 apart), since the mission's goal altitude is the route'
 OMPL ignores the turn radius, the direction point, the climb limits and the lateral
 margin (unless --lateral-margin is given): its length is a lower bound for mavplan's.
 
+With --climb-limits, a motion is also valid only when it climbs and descends within
+the vehicle's limits (the spec's max_climb and max_descent, else mavplan's defaults:
+12° and 12° for a fixed wing, 45° and 30° for a multirotor), so a climb higher than a
+straight line allows is flown as BIT* finds it (zig-zags with sharp corners: still
+no turn radius), and the length is a lower bound for a vehicle that cannot climb
+vertically. It runs Informed RRT* (see PLANNERS) and writes ompl_results_climb.json.
+
 Lengths are 3-D, in the metric frame's metres. Time to first solution is wall time
 from solve() to OMPL's first solution callback.
 
@@ -71,8 +78,10 @@ class Terrain:
     """Validity of states and straight motions against one spec's limits."""
 
     def __init__(self, grid: demgrid.MetricGrid, clearance: float, ceiling: float,
-                 lateral_margin: float):
+                 lateral_margin: float, slopes: tuple[float, float] | None = None):
         self.g = grid
+        # (rise over run climbing, fall over run descending), or None: any slope.
+        self.slopes = slopes
         self.clearance = clearance
         self.ceiling = ceiling
         self.step = grid.cell_m / 2
@@ -124,6 +133,11 @@ class Terrain:
         return bool(z >= ground + self.clearance)
 
     def motion_ok(self, a, b) -> bool:
+        if self.slopes is not None:
+            run = math.hypot(b[0] - a[0], b[1] - a[1])
+            rise = b[2] - a[2]
+            if rise > self.slopes[0] * run + 1e-9 or -rise > self.slopes[1] * run + 1e-9:
+                return False
         d = math.dist((a[0], a[1], a[2]), (b[0], b[1], b[2]))
         n = max(2, int(math.ceil(d / self.step)) + 1)
         t = np.linspace(0.0, 1.0, n)
@@ -131,13 +145,30 @@ class Terrain:
                             a[2] + (b[2] - a[2]) * t).all())
 
 
-def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float) -> dict:
+def climb_limits_deg(spec: dict) -> tuple[float, float]:
+    """The spec's climb and descent limits, else mavplan's defaults for its vehicle."""
+    multirotor = spec.get("vehicle", "fixed-wing") == "multirotor"
+    return (float(spec.get("max_climb", 45.0 if multirotor else 12.0)),
+            float(spec.get("max_descent", 30.0 if multirotor else 12.0)))
+
+
+# BIT* is the issue's baseline. With a slope-limited motion check it was seen to hang
+# inside solve() past any time limit (exploradores-17, RNG seed 1: a first solution
+# after 43 000 samples, then no return), so the climb-limited baseline uses Informed
+# RRT*, which stops on time.
+PLANNERS = {"bitstar": og.BITstar, "informed-rrtstar": og.InformedRRTstar}
+
+
+def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float,
+          climb_limits: bool = False, planner_name: str = "bitstar") -> dict:
     spec = tomllib.loads(spec_path.read_text())
     name = dem_name_of(spec_path, spec)
     grid = demgrid.load(name)
     clearance = float(spec["clearance"])
     ceiling = float(spec["ceiling"])
-    terrain = Terrain(grid, clearance, ceiling, lateral_margin)
+    limits = climb_limits_deg(spec) if climb_limits else None
+    slopes = None if limits is None else tuple(math.tan(math.radians(d)) for d in limits)
+    terrain = Terrain(grid, clearance, ceiling, lateral_margin, slopes)
 
     def lonlat(key):
         lat, lon = map(float, spec[key].split(","))
@@ -171,7 +202,9 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     si.setup()
 
     result = dict(spec=spec_path.name, spec_sha256=spec_sha256(spec_path), dem=name, time_limit_s=time_limit_s, seed=seed,
-                  lateral_margin_m=lateral_margin, solved=False, length_m=None,
+                  lateral_margin_m=lateral_margin, climb_limits_deg=limits,
+                  planner=planner_name,
+                  solved=False, length_m=None,
                   first_solution_s=None, start_z_m=round(start_z, 2))
     start = space.allocState()
     for i, v in enumerate((sg[0, 0], sg[0, 1], start_z)):
@@ -197,7 +230,7 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     pdef.addStartState(start)
     pdef.setGoal(goal)
     pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-    planner = og.BITstar(si)
+    planner = PLANNERS[planner_name](si)
     planner.setProblemDefinition(pdef)
     planner.setup()
     # Time to first solution: the termination condition, which BIT* polls every
@@ -241,8 +274,19 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--lateral-margin", type=float, default=0.0,
                     help="m; 0 = the issue's definition (ground under the point)")
-    ap.add_argument("--out", type=Path, default=HERE / "ompl_results.json")
+    ap.add_argument("--climb-limits", action="store_true",
+                    help="motions climb and descend within the vehicle's limits")
+    ap.add_argument("--planner", choices=sorted(PLANNERS), default=None,
+                    help="default bitstar, or informed-rrtstar with --climb-limits")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="default ompl_results.json, or ompl_results_climb.json with "
+                         "--climb-limits")
     args = ap.parse_args()
+    if args.planner is None:
+        args.planner = "informed-rrtstar" if args.climb_limits else "bitstar"
+    if args.out is None:
+        args.out = HERE / ("ompl_results_climb.json" if args.climb_limits
+                           else "ompl_results.json")
     specs = args.specs or sorted((HERE / "missions").glob("*.toml"))
     ou.setLogLevel(ou.LOG_WARN)
     ou.RNG.setSeed(args.seed)  # once, before any sampling (OMPL refuses it later)
@@ -261,15 +305,20 @@ def main() -> None:
         r = done.get(p.name)
         if not (r and r["time_limit_s"] == args.time_limit and r["seed"] == args.seed
                 and r["lateral_margin_m"] == args.lateral_margin
+                and bool(r.get("climb_limits_deg")) == args.climb_limits
+                and r.get("planner", "bitstar") == args.planner
                 and r.get("spec_sha256") == spec_sha256(p)):
-            r = solve(p, args.time_limit, args.seed, args.lateral_margin)
+            r = solve(p, args.time_limit, args.seed, args.lateral_margin, args.climb_limits,
+                      args.planner)
         results.append(r)
         print(f"{p.name}: solved={r['solved']} length_m={r['length_m']} "
               f"first={r['first_solution_s']}", flush=True)
         doc = dict(
             commands=commands,  # every command that wrote results into this file, in order
-            ompl="2.0.1", planner="BITstar (defaults)", objective="path length",
-            validity="z >= bilinear terrain + clearance, z <= ceiling; voids/outside invalid",
+            ompl="2.0.1", planner=f"{args.planner} (defaults)", objective="path length",
+            validity="z >= bilinear terrain + clearance, z <= ceiling; voids/outside invalid"
+                     + ("; motions within the climb and descent limits" if args.climb_limits
+                        else ""),
             motion_step="half a DEM cell", results=sorted(
                 ({**done, **{r["spec"]: r for r in results}}).values(),
                 key=lambda r: r["spec"]))

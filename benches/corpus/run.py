@@ -100,6 +100,9 @@ def main() -> None:
     ap.add_argument("--skeleton-frac", type=float, default=0.0,
                     help="raise skeleton_alt this share of the way to the ceiling (diagnostic)")
     ap.add_argument("--ompl", type=Path, default=HERE / "ompl_results.json")
+    ap.add_argument("--ompl-climb", type=Path, default=HERE / "ompl_results_climb.json",
+                    help="the climb-limited baseline (ompl_baseline.py --climb-limits), "
+                         "for the fixed wings' second ratio")
     ap.add_argument("--merge", nargs="+", type=Path, metavar="RUNS_JSON",
                     help="plan nothing: summarize these runs files under --label, a later "
                          "file's run replacing an earlier one of the same spec, variant, "
@@ -215,7 +218,7 @@ def main() -> None:
         dict(label=args.label, commit=version, bin=str(args.bin), seeds=args.seeds,
              command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]),
              load_average=os.getloadavg(), runs=runs), indent=1) + "\n")
-    summary = summarize(runs, ompl, [s.name for s in specs])
+    summary = summarize(runs, ompl, [s.name for s in specs], load_climb(args))
     summary.update(label=args.label, commit=version,
                    command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]))
     write_summary(results_dir, args.label, summary)
@@ -245,13 +248,23 @@ def merge(args) -> None:
     runs = list(by_key.values())
     specs = sorted({r["spec"] for r in runs})
     command = "python3 benches/corpus/run.py " + " ".join(sys.argv[1:])
-    summary = summarize(runs, ompl, specs)
+    summary = summarize(runs, ompl, specs, load_climb(args))
     summary.update(label=args.label, commit=", ".join(str(s["commit"]) for s in sources),
                    command=command, merged_from=sources)
     write_summary(HERE / "results", args.label, summary)
 
 
-def summarize(runs: list[dict], ompl: dict, spec_names: list[str]) -> dict:
+def load_climb(args) -> dict:
+    """The climb-limited baseline's solved missions by spec name, {} when absent."""
+    if not args.ompl_climb.exists():
+        return {}
+    return {r["spec"]: r for r in json.loads(args.ompl_climb.read_text())["results"]
+            if r.get("solved")}
+
+
+def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
+              ompl_climb: dict | None = None) -> dict:
+    ompl_climb = ompl_climb or {}
     plan_runs = [r for r in runs if r["variant"] in ("skeleton_alt", "auto")]
     solved = {s for s in spec_names if ompl.get(s, {}).get("solved")}
     out: dict = dict(missions=len(spec_names), ompl_solved=len(solved),
@@ -274,6 +287,13 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str]) -> dict:
         ratios_fw = [r["length_ratio"] for r in passing if "length_ratio" in r and r["dem"] in fixed]
         ratios_mr = [r["length_ratio"] for r in passing
                      if "length_ratio" in r and r["dem"] not in fixed]
+        # Against the baseline that climbs within the limits too (fixed wings).
+        ratios_fw_climb = [r["check"]["length_m"] / ompl_climb[r["spec"]]["length_m"]
+                           for r in passing if r["dem"] in fixed and r["spec"] in ompl_climb]
+        # Every run against its own vehicle's fair bound: climb-limited for a fixed
+        # wing, the plain baseline for a multirotor (which climbs vertically).
+        ratios_fair = ratios_mr + ratios_fw_climb
+        fair_complete = len(ratios_fair) == len(ratios)
         margins = [r["check"]["margin_m"] for r in planned if r.get("check", {}).get("margin_m") is not None]
         errors: dict[str, int] = {}
         for r in rs:
@@ -306,6 +326,11 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str]) -> dict:
             length_ratio_p95_multirotor=pct(ratios_mr, 95),
             length_ratio_median_fixed_wing=pct(ratios_fw, 50),
             length_ratio_p95_fixed_wing=pct(ratios_fw, 95),
+            length_ratio_median_fixed_wing_climb=pct(ratios_fw_climb, 50),
+            length_ratio_p95_fixed_wing_climb=pct(ratios_fw_climb, 95),
+            length_ratio_fixed_wing_climb_n=len(ratios_fw_climb),
+            length_ratio_median_fair=pct(ratios_fair, 50) if fair_complete else None,
+            length_ratio_p95_fair=pct(ratios_fair, 95) if fair_complete else None,
             min_margin_m=min(margins) if margins else None,
             margin_median_m=pct(margins, 50),
             failing_check=[dict(spec=r["spec"], seed=r["seed"],
@@ -372,6 +397,12 @@ def markdown(s: dict) -> str:
     row("length / OMPL, median, fixed wing (climb-out at 12°, which OMPL lacks)",
         "length_ratio_median_fixed_wing")
     row("length / OMPL, 95th percentile, fixed wing", "length_ratio_p95_fixed_wing")
+    row("length / climb-limited OMPL, median, fixed wing", "length_ratio_median_fixed_wing_climb")
+    row("length / climb-limited OMPL, 95th percentile, fixed wing",
+        "length_ratio_p95_fixed_wing_climb")
+    row("length / each vehicle's bound (climb-limited for fixed wings), median",
+        "length_ratio_median_fair")
+    row("length / each vehicle's bound, 95th percentile", "length_ratio_p95_fair")
     row("worst clearance margin (m; < 0 = below the clearance)", "min_margin_m", "{:.1f}")
     row("median clearance margin (m)", "margin_median_m", "{:.1f}")
     row("median wall time, all runs (s)", "wall_median_s", "{:.2f}")
