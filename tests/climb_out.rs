@@ -4,6 +4,7 @@
 //! passes. Geometry is worked by hand (12° climb, 60 m take-off, ridge 700 m high).
 
 use mavplan::Wgs84;
+use mavplan::mission::build::EndAction;
 use mavplan::mission::check::ProblemKind;
 use mavplan::mission::mission_check::check_mission;
 use mavplan::mission::{
@@ -630,4 +631,65 @@ fn a_climb_out_follows_a_canyon_off_the_take_off_line_to_a_basin_wide_enough_to_
         off < 120.0,
         "the lead waypoint {p:?} is {off} m off the canyon's axis"
     );
+}
+
+#[test]
+fn a_multirotor_climbs_along_its_first_leg_instead_of_straight_up_to_the_route() {
+    // A route straight north at 1200 m AMSL for 5 km, 700 m above the 500 m plain. The
+    // multirotor's take-off used to climb straight up to it; now only as high as the
+    // first leg needs to climb the rest within the clearance (150 m, plus the
+    // centimetre of file rounding) and its 45° limit.
+    // By hand, over the bare plain: the clearance itself, 150 m (to the metre the
+    // search resolves). Over a ridge band three cells thick 1 km out, 900 m high: the
+    // ground rises from 500 m at the cell centre 935 m out to 900 m at 965 m (the DEM
+    // is bilinear); the leg from z0 to 1200 m at 5000 m is 150 m above it there when
+    // z0 + (1200 - z0) x 965 / 5000 = 1050, z0 = 1014.1 m; the probe before it (its
+    // rectangle reaches the crest, 15 m back) needs 1014.8 m.
+    for (ridge, lo, hi, land) in [
+        (false, 150.0, 151.1, false),
+        (true, 513.5, 518.0, false),
+        (false, 150.0, 151.1, true),
+    ] {
+        let t = if ridge {
+            plain_with_band(|y| (y - (START[1] + 1000.0)).abs() < 1.5 * CELL, 900.0)
+        } else {
+            plain_with_band(|_| false, 0.0)
+        };
+        let mut r = MissionRequest::new(
+            at(&t, START[0], START[1]),
+            at(&t, START[0], START[1] + 500.0),
+            at(&t, START[0], START[1] + 5000.0),
+            150.0,
+            2500.0,
+            VehicleKind::Multirotor,
+        );
+        r.frame = AltFrame::Relative;
+        if land {
+            r.end = EndAction::Land;
+        }
+        let curve: Vec<[f64; 3]> = (0..=500)
+            .map(|i| [START[0], START[1] + 10.0 * i as f64, 1200.0])
+            .collect();
+        let checked = mission_from_curve(&t, &r, &curve).unwrap();
+        assert!(checked.check.ok(), "{:?}", checked.check.problems);
+        if land {
+            // And NAV_LAND comes down from the clearance over the goal, the last leg
+            // having descended from the route.
+            let items = &checked.mission.items;
+            assert_eq!(items.last().unwrap().command, cmd::NAV_LAND);
+            let before = items[items.len() - 2];
+            let alt = f64::from(before.alt_m);
+            assert!(
+                (150.0..=151.1).contains(&alt),
+                "the last waypoint at {alt} m"
+            );
+        }
+        let tk = checked.mission.items[0];
+        assert_eq!(tk.command, cmd::NAV_TAKEOFF);
+        let alt = f64::from(tk.alt_m);
+        assert!(
+            (lo..=hi).contains(&alt),
+            "ridge {ridge}: the take-off climbs to {alt} m above home, not {lo}..{hi}"
+        );
+    }
 }

@@ -269,7 +269,11 @@ fn cases() -> u32 {
 /// never a panic. Cheap per case, so that the long runs reach millions of cases per
 /// reader (docs/reliability.md).
 fn reader_survives(format: usize, px4: bool, ms: &[Mutation]) {
-    let firmware = if px4 { Firmware::Px4 } else { Firmware::ArduPilot };
+    let firmware = if px4 {
+        Firmware::Px4
+    } else {
+        Firmware::ArduPilot
+    };
     let bad = mutate(base_text(format, px4), ms);
     let _ = FORMATS[format].parse(&bad, firmware);
 }

@@ -203,6 +203,69 @@ pub fn curve_to_waypoints(
     repair(wps, idx, &curve, grid, s, ceiling)
 }
 
+/// The flown path through `wps` (turn arcs, and the goal's loiter circle) and its
+/// check.
+fn check_waypoints(
+    wps: &[PathPoint],
+    grid: &dyn Ground,
+    s: &WaypointSettings,
+) -> (FlightPath, CheckReport) {
+    let fp = if s.tighten_turns {
+        FlightPath::tightening(wps.to_vec(), s.turn_radius_m)
+    } else {
+        FlightPath::new(wps.to_vec(), s.turn_radius_m)
+    };
+    let mut r = check_path(&fp, s.mode, grid, &s.limits);
+    if let Some(radius) = s.goal_loiter_radius_m {
+        check_loiter(&mut r, &fp, wps.len() - 1, radius, s.mode, grid, &s.limits);
+    }
+    (fp, r)
+}
+
+/// Lower waypoint `k` of a path that passes the check towards `floor_m`, as far as
+/// the path still passes it (to a metre): a multirotor then climbs along its first
+/// leg instead of straight up over the start (`k` = 0, the take-off's top), or comes
+/// down along its last leg instead of straight down over the goal. The vertical part
+/// is flown either way; along the leg it is flown while going somewhere. The result
+/// always passes: the search keeps the lowest altitude found to pass, which is the
+/// one given when none lower does.
+pub fn lower_end(
+    wps: &mut [PathPoint],
+    k: usize,
+    floor_m: f64,
+    grid: &dyn Ground,
+    s: &WaypointSettings,
+) {
+    let given = wps[k].alt_m;
+    if wps.len() < 2 || given <= floor_m {
+        return;
+    }
+    let mut passes_at = |alt_m: f64| {
+        wps[k].alt_m = alt_m;
+        check_waypoints(wps, grid, s).1.ok()
+    };
+    let (mut lo, mut hi) = (floor_m, given);
+    if !passes_at(given) {
+        wps[k].alt_m = given;
+        return;
+    }
+    if passes_at(lo) {
+        return;
+    }
+    // lo fails, hi passes. The clearance along a leg grows with the altitude of its
+    // end, so the boundary is (nearly always) one crossing; where it is not, a higher
+    // altitude than the lowest that passes is found, never one that fails.
+    while hi - lo > 1.0 {
+        let mid = 0.5 * (lo + hi);
+        if passes_at(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    wps[k].alt_m = hi;
+}
+
 /// Check the whole flown path with turn arcs and fix what fails, a bounded number of
 /// rounds.
 fn repair(
@@ -227,15 +290,7 @@ fn repair(
                 ),
             });
         }
-        let fp = if s.tighten_turns {
-            FlightPath::tightening(wps.clone(), s.turn_radius_m)
-        } else {
-            FlightPath::new(wps.clone(), s.turn_radius_m)
-        };
-        let mut r = check_path(&fp, s.mode, grid, &s.limits);
-        if let Some(radius) = s.goal_loiter_radius_m {
-            check_loiter(&mut r, &fp, wps.len() - 1, radius, s.mode, grid, &s.limits);
-        }
+        let (fp, r) = check_waypoints(&wps, grid, s);
         if r.ok() {
             return Ok(wps);
         }

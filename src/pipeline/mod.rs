@@ -34,7 +34,7 @@ use crate::mission::check::CheckLimits;
 use crate::mission::flight::{FlightError, FlightSettings, build_flight};
 use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
-use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints};
+use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints, lower_end};
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
 use crate::terrain::{
@@ -435,13 +435,46 @@ pub fn mission_from_curve(
         high_m: fence::no_fly_height_m(r),
     };
     let leg_ground: &dyn Ground = if zones.is_empty() { grid } else { &walled };
-    let wps_local = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
+    let mut wps_local = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
         let at = match &e {
             WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
             WaypointError::TooShort => None,
         };
         MissionError::Waypoints { source: e, at }
     })?;
+    // A multirotor's NAV_TAKEOFF climbs straight up to the first waypoint's altitude,
+    // and NAV_LAND comes straight down from the last one: where the legs can climb or
+    // descend instead (within the clearance and the climb limits), the flight is
+    // shorter by about that height. The planner's route starts and ends at its slice,
+    // which is often far above the start and the goal.
+    if a.kind == VehicleKind::Multirotor {
+        // NAV_LAND's descent is held to the clearance all round (the square of the
+        // lateral margin) until it is below the highest ground there: the last
+        // waypoint is never lowered below that.
+        let land_floor = |x_m: f64, y_m: f64| -> Option<f64> {
+            let m = r.lateral_margin_m;
+            let high = leg_ground
+                .highest_beside_m(x_m, y_m, [1.0, 0.0], (m, m), m)
+                .ok()?;
+            let above = high + r.clearance_m + FILE_ROUNDING_M;
+            Some(match mode {
+                AltMode::Amsl => above,
+                AltMode::Agl => above - grid.elevation_m(x_m, y_m).ok()?,
+            })
+        };
+        let first_floor = match mode {
+            AltMode::Amsl => takeoff_amsl,
+            AltMode::Agl => a.takeoff_agl_m.max(r.clearance_m),
+        };
+        lower_end(&mut wps_local, 0, first_floor, leg_ground, &settings);
+        let last = wps_local.len() - 1;
+        if r.end == EndAction::Land
+            && last > 0
+            && let Some(f) = land_floor(wps_local[last].x_m, wps_local[last].y_m)
+        {
+            lower_end(&mut wps_local, last, f, leg_ground, &settings);
+        }
+    }
     let xy: Vec<(f64, f64)> = wps_local.iter().map(|p| (p.x_m, p.y_m)).collect();
     let mut geo_wps = Vec::with_capacity(wps_local.len());
     for (p, pos) in wps_local.iter().zip(t.frame.to_wgs84_many(&xy)?) {
