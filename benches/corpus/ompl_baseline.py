@@ -253,12 +253,26 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     if pdef.hasExactSolution():
         path = pdef.getSolutionPath()
         bitstar_len = path.length()
+        raw = og.PathGeometric(path)
         # BIT*'s answer within the time limit, then OMPL's own shortcutting with the same
         # motion check: the shorter, the tighter the lower bound.
         og.PathSimplifier(si).simplifyMax(path)
-        pts = [[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())]
-        # Re-check the answer with our own motion check (OMPL's may be approximate).
-        assert all(terrain.motion_ok(a, b) for a, b in zip(pts, pts[1:]))
+
+        def points(p):
+            return [[p.getState(i)[k] for k in range(3)] for i in range(p.getStateCount())]
+
+        def valid(ps):
+            return all(terrain.motion_ok(a, b) for a, b in zip(ps, ps[1:]))
+
+        pts = points(path)
+        # Re-check the answer with our own motion check: the simplifier splits motions
+        # it checked whole, and the pieces are sampled at other points, so one can
+        # fail by a hair (seen once with the climb limits). Then the planner's own
+        # path, whose motions were checked as they are, is the answer.
+        if not valid(pts):
+            path, pts = raw, points(raw)
+            result["simplified_path_failed_recheck"] = True
+        assert valid(pts)
         result.update(solved=True, length_m=round(path.length(), 1),
                       bitstar_length_m=round(bitstar_len, 1),
                       first_solution_s=None if first[0] is None else round(first[0], 4),
