@@ -693,3 +693,35 @@ fn a_multirotor_climbs_along_its_first_leg_instead_of_straight_up_to_the_route()
         );
     }
 }
+
+#[test]
+fn a_fixed_wing_route_climbs_from_the_start_at_half_its_limit_over_a_ridge() {
+    // A route straight north for 7.5 km at 2400 m AMSL over the 500 m plain, and a ridge
+    // band 5 km out, 1700 m high (two cells, the ground rising from 500 m at the cell
+    // centre 4955 m out to 1700 m at 4985 m). The route is capped by a climb at half
+    // the 12° limit (less the 0.1° margin: 5.95°, tan 0.10422) from the clearance over
+    // the start (650 m), raised as little as its check allows, plus 5 m
+    // (RAMP_SLACK_M): the leg from 650 + h at the start to 650 + h + 0.10422 x 7500
+    // at the goal is 150 m above the crest's first centre when
+    // 650 + h + 0.10422 x 4985 = 1850, h = 680.5 m (682.0 m for the probe before it,
+    // whose rectangle reaches the crest), so the start stands at 1335.5 to 1339 m.
+    // Then the descent to the goal at half the limit lowers the goal to where that leg
+    // just clears the crest again: start + (1850 - start) x 7500 / 4985 (or / 4970),
+    // 2107.8 to 2111.9 m, plus the metre of the search and the 5 m: 1612 to 1619 m
+    // above home, not the 1900 m of the route as given.
+    let t = plain_with_band(|y| (y - (START[1] + 5000.0)).abs() < 1.5 * CELL, 1700.0);
+    let mut r = request(&t);
+    r.goal = at(&t, START[0], START[1] + 7500.0);
+    let curve: Vec<[f64; 3]> = (0..=500)
+        .map(|i| [START[0], START[1] + 15.0 * i as f64, 2400.0])
+        .collect();
+    let checked = mission_from_curve(&t, &r, &curve).unwrap();
+    assert!(checked.check.ok(), "{:?}", checked.check.problems);
+    let goal = checked.mission.items.last().unwrap();
+    assert_eq!(goal.command, cmd::NAV_LOITER_UNLIM);
+    let alt = f64::from(goal.alt_m);
+    assert!(
+        (1612.0..=1619.0).contains(&alt),
+        "the goal at {alt} m above home"
+    );
+}

@@ -73,7 +73,9 @@ fn dist_to_segment(p: &PathPoint, a: &PathPoint, b: &PathPoint) -> f64 {
     (p.x_m - (a.x_m + t * dx)).hypot(p.y_m - (a.y_m + t * dy))
 }
 
-fn limits_of(s: &WaypointSettings) -> (f64, f64) {
+/// The climb and descent limits the waypoint step holds legs to (degrees), a little
+/// inside the vehicle's; 90° (none) in the terrain frame.
+pub fn limits_of(s: &WaypointSettings) -> (f64, f64) {
     if s.mode == AltMode::Agl {
         // Above-terrain altitudes climb with the ground: an AGL slope says nothing
         // about the aircraft's climb angle, so no limit applies to it.
@@ -265,6 +267,74 @@ pub fn lower_end(
     }
     wps[k].alt_m = hi;
 }
+
+/// Cap the altitudes of a path that passes the check by a ramp: from `floor_m` at
+/// waypoint `from` (0, the start, or the last one, the goal), rising at `slope_deg`
+/// with the horizontal distance along the path away from it, raised by the least
+/// height (to a metre) at which the capped path still passes. The route then climbs
+/// from the start (or comes down to the goal) at the limit wherever the terrain lets
+/// it, instead of standing at the planner's slice altitude from end to end: a fixed
+/// wing needs no long helix to reach it. Only the waypoints the ramp lowers are
+/// changed; with the ramp at the highest waypoint the path is the one given, which
+/// passes, so the result always passes.
+pub fn cap_by_ramp(
+    wps: &mut [PathPoint],
+    from_start: bool,
+    floor_m: f64,
+    slope_deg: f64,
+    grid: &dyn Ground,
+    s: &WaypointSettings,
+) {
+    let n = wps.len();
+    if n < 2 {
+        return;
+    }
+    let given: Vec<PathPoint> = wps.to_vec();
+    // Horizontal distance of each waypoint from the ramp's foot, along the path.
+    let mut dist = vec![0.0; n];
+    let order: Vec<usize> = if from_start {
+        (0..n).collect()
+    } else {
+        (0..n).rev().collect()
+    };
+    for w in order.windows(2) {
+        let (a, b) = (given[w[0]], given[w[1]]);
+        dist[w[1]] = dist[w[0]] + (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
+    }
+    let rise = slope_deg.to_radians().tan();
+    let top = given.iter().map(|p| p.alt_m).fold(f64::MIN, f64::max);
+    let mut passes_at = |h: f64| {
+        for k in 0..n {
+            wps[k].alt_m = given[k].alt_m.min(floor_m + h + rise * dist[k]);
+        }
+        check_waypoints(wps, grid, s).1.ok()
+    };
+    let (mut lo, mut hi) = (0.0, (top - floor_m).max(0.0));
+    if passes_at(lo) {
+        return;
+    }
+    // lo fails, hi passes (the path as given).
+    while hi - lo > 1.0 {
+        let mid = 0.5 * (lo + hi);
+        if passes_at(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    // The ramp leaves the legs it lowers as close to the clearance as the check
+    // allows; a few metres more cost nothing in length and cover what the check's
+    // model of a leg (straight in the local frame, the bilinear ground) and an
+    // autopilot's (straight in latitude and longitude over the DEM's pixels) differ
+    // by on a long leg: half a metre, seen on the shipped Exploradores mission.
+    let slack = (hi + RAMP_SLACK_M).min((top - floor_m).max(0.0));
+    if !passes_at(slack) && !passes_at(hi) {
+        wps.copy_from_slice(&given);
+    }
+}
+
+/// Height (m) [`cap_by_ramp`] adds to the lowest ramp that passes.
+pub const RAMP_SLACK_M: f64 = 5.0;
 
 /// Check the whole flown path with turn arcs and fix what fails, a bounded number of
 /// rounds.

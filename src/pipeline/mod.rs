@@ -34,7 +34,9 @@ use crate::mission::check::CheckLimits;
 use crate::mission::flight::{FlightError, FlightSettings, build_flight};
 use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
-use crate::mission::waypoints::{WaypointError, WaypointSettings, curve_to_waypoints, lower_end};
+use crate::mission::waypoints::{
+    WaypointError, WaypointSettings, cap_by_ramp, curve_to_waypoints, limits_of, lower_end,
+};
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
 use crate::terrain::{
@@ -44,6 +46,10 @@ use crate::terrain::{
 /// How far the waypoint step keeps inside the clearance and the ceiling, metres: more
 /// than writing and reading back a mission file can move an altitude.
 const FILE_ROUNDING_M: f64 = 0.01;
+
+/// The share of a fixed wing's climb and descent limits its route is capped by near
+/// the start and the goal (see `mission_from_curve`).
+const RAMP_SHARE: f64 = 0.5;
 
 /// A DEM opened once: its heights in a local metric grid (what the planner works
 /// on), the frame that maps that grid to WGS84, and the ground missions are checked
@@ -473,6 +479,44 @@ pub fn mission_from_curve(
             && let Some(f) = land_floor(wps_local[last].x_m, wps_local[last].y_m)
         {
             lower_end(&mut wps_local, last, f, leg_ground, &settings);
+        }
+    } else if mode == AltMode::Amsl {
+        // A fixed wing's climb-out (climbout.rs) climbs from the take-off's top to the
+        // route's second waypoint, at its limit, in a helix where it must: the higher
+        // that waypoint, the longer the helix. So the route is capped by a climb at the
+        // limit from the clearance over the start (the first waypoint stands for the
+        // take-off: it is not flown, and the leg from it is held to the climb limit as
+        // the climb-out is), and by a descent at the limit to the clearance over the
+        // goal, each raised as little as the route's check allows (and RAMP_SLACK_M).
+        // (In the terrain frame the altitudes follow the ground, and no ramp applies.)
+        // At half the limits: a turn arc is shorter than the corner it cuts, so it
+        // climbs steeper than its legs (an 82° turn by a fifth, a 120° one by half).
+        let (climb_deg, descent_deg) = limits_of(&settings);
+        let (climb_deg, descent_deg) = (RAMP_SHARE * climb_deg, RAMP_SHARE * descent_deg);
+        cap_by_ramp(
+            &mut wps_local,
+            true,
+            takeoff_amsl,
+            climb_deg,
+            leg_ground,
+            &settings,
+        );
+        // The descent only where the mission ends circling the goal, which the waypoint
+        // step checks: a landing's approach and a return's turn at the goal are
+        // planned after it (climbout.rs), from the goal's altitude.
+        let last = wps_local[wps_local.len() - 1];
+        if r.end == EndAction::Loiter
+            && let Ok(g) = grid.elevation_m(last.x_m, last.y_m)
+        {
+            let goal_floor = g + r.clearance_m;
+            cap_by_ramp(
+                &mut wps_local,
+                false,
+                goal_floor,
+                descent_deg,
+                leg_ground,
+                &settings,
+            );
         }
     }
     let xy: Vec<(f64, f64)> = wps_local.iter().map(|p| (p.x_m, p.y_m)).collect();
