@@ -312,6 +312,10 @@ enum State {
         highest_requested: Option<u16>,
         /// The last item has been sent (asked for or not).
         sent_last: bool,
+        /// Which items have been sent at least once: an upload is done only when
+        /// every one has (a vehicle that accepts the list before asking for all of
+        /// it does not hold it).
+        sent: Vec<bool>,
     },
     List,
     Items {
@@ -418,6 +422,7 @@ impl Transfer {
                     last_requested: None,
                     highest_requested: None,
                     sent_last: false,
+                    sent: vec![false; items.len()],
                 };
             }
             Operation::Download => t.state = State::List,
@@ -631,6 +636,7 @@ impl Transfer {
             items,
             last_requested: Some(s),
             sent_last,
+            sent,
             ..
         } = &mut self.state
         {
@@ -639,9 +645,11 @@ impl Transfer {
             let s = *s as usize;
             self.outbox
                 .push_back(MavMessage::MISSION_ITEM_INT(items[s].clone()));
+            sent[s] = true;
             if let Some(next) = items.get(s + 1) {
                 self.outbox
                     .push_back(MavMessage::MISSION_ITEM_INT(next.clone()));
+                sent[s + 1] = true;
             }
             *sent_last |= s + 2 >= items.len();
             self.arm(now);
@@ -706,6 +714,7 @@ impl Transfer {
             last_requested,
             highest_requested,
             sent_last,
+            sent,
             ..
         } = &mut self.state
         else {
@@ -722,6 +731,7 @@ impl Transfer {
             *highest_requested = Some(seq);
         }
         *sent_last |= seq as usize + 1 == items.len();
+        sent[seq as usize] = true;
         // Always answer, however often and in whatever order the vehicle asks.
         self.outbox
             .push_back(MavMessage::MISSION_ITEM_INT(items[seq as usize].clone()));
@@ -745,8 +755,10 @@ impl Transfer {
                 last_requested,
                 highest_requested,
                 sent_last,
+                sent,
             } => {
                 let total = items.len();
+                let all_sent = sent.iter().all(|&s| s);
                 let all_asked =
                     total == 0 || highest_requested.map(|h| h as usize + 1) == Some(total);
                 // Once the last item has gone and some item went twice, both
@@ -756,13 +768,14 @@ impl Transfer {
                 // every upload ([`crate::link::Link::upload`]) shows what it holds.
                 let repeat_after_done = *sent_last && result == MavMissionResult::MAV_MISSION_ERROR;
                 if accepted || repeat_after_done {
-                    if all_asked || repeat_after_done {
+                    if all_sent && (all_asked || repeat_after_done) {
                         self.answered(now);
                         self.progress(total, total);
                         self.finish_at(now, Ok(Outcome::Uploaded { count: total }));
                     }
-                    // An ACCEPTED before every item was asked for is stale (from an
-                    // earlier transfer): ignore it.
+                    // An ACCEPTED before every item was asked for and sent is stale
+                    // (from an earlier transfer) or from a vehicle that skipped
+                    // items: ignore it, and the transfer goes on or times out.
                     return;
                 }
                 if result == MavMissionResult::MAV_MISSION_INVALID_SEQUENCE

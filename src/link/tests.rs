@@ -10,7 +10,7 @@
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::{
-    MISSION_ACK_DATA, MavMessage, MavMissionResult, MavMissionType,
+    MISSION_ACK_DATA, MISSION_REQUEST_INT_DATA, MavMessage, MavMissionResult, MavMissionType,
 };
 
 use super::protocol::*;
@@ -341,6 +341,58 @@ fn stale_accept_before_all_items_is_ignored() {
             opaque_id: 0,
         }),
     );
+    assert!(!t.is_finished());
+}
+
+#[test]
+fn an_accept_after_the_last_item_but_before_the_first_is_not_an_upload() {
+    // Found by fuzz_protocol (6829 cases in): a vehicle that asks for the last of two
+    // items first, then accepts. Every item had been "asked for up to the last" and the
+    // last had gone, so the upload ended as done, but item 0 never left: the vehicle
+    // cannot hold the mission. An upload is done only when every item has been sent.
+    let now = Instant::now();
+    let wire = mission(Firmware::Px4, 2, AltFrame::Relative).to_wire_items();
+    let mut t = Transfer::new(
+        Operation::Upload(wire),
+        GCS,
+        VEHICLE,
+        Timing::default(),
+        now,
+    );
+    t.handle(
+        now,
+        VEHICLE,
+        &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq: 1,
+            target_system: GCS.system,
+            target_component: GCS.component,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }),
+    );
+    let mut sent = Vec::new();
+    while let Some(m) = t.poll_transmit() {
+        if let MavMessage::MISSION_ITEM_INT(d) = m {
+            sent.push(d.seq);
+        }
+    }
+    assert_eq!(sent, vec![1]);
+    t.handle(
+        now,
+        VEHICLE,
+        &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: GCS.system,
+            target_component: GCS.component,
+            mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        }),
+    );
+    while let Some(e) = t.poll_event() {
+        assert!(
+            !matches!(e, Event::Finished(Ok(Outcome::Uploaded { .. }))),
+            "reported uploaded without item 0"
+        );
+    }
     assert!(!t.is_finished());
 }
 
