@@ -483,14 +483,14 @@ pub fn mission_from_curve(
     } else if mode == AltMode::Amsl {
         // A fixed wing's climb-out (climbout.rs) climbs from the take-off's top to the
         // route's second waypoint, at its limit, in a helix where it must: the higher
-        // that waypoint, the longer the helix. So the route is capped by a climb at the
-        // limit from the clearance over the start (the first waypoint stands for the
-        // take-off: it is not flown, and the leg from it is held to the climb limit as
-        // the climb-out is), and by a descent at the limit to the clearance over the
-        // goal, each raised as little as the route's check allows (and RAMP_SLACK_M).
-        // (In the terrain frame the altitudes follow the ground, and no ramp applies.)
-        // At half the limits: a turn arc is shorter than the corner it cuts, so it
+        // that waypoint, the longer the helix. So the route is capped by a climb at half
+        // the limit from the clearance over the start (the first waypoint stands for
+        // the take-off: it is not flown, and the leg from it is held to the climb limit
+        // as the climb-out is), and by a descent at half the limit to the clearance
+        // over the goal, each raised as little as the route's check allows (plus
+        // RAMP_SLACK_M). Half, because a turn arc is shorter than the corner it cuts and
         // climbs steeper than its legs (an 82° turn by a fifth, a 120° one by half).
+        // (In the terrain frame the altitudes follow the ground, and no ramp applies.)
         let (climb_deg, descent_deg) = limits_of(&settings);
         let (climb_deg, descent_deg) = (RAMP_SHARE * climb_deg, RAMP_SHARE * descent_deg);
         cap_by_ramp(
