@@ -24,6 +24,21 @@ const N: usize = 300; // 9 km square
 const START: [f64; 2] = [X0 + 4500.0, Y0 - 8000.0];
 const RIDGE_Y: f64 = Y0 - 6000.0;
 
+/// The 9 km square of heights `h` (rows from the north) with its north-west corner at
+/// (X0, Y0), in the UTM frame of (46.9, -121.8).
+fn terrain_of(h: Vec<f32>) -> Terrain {
+    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
+    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+    Terrain::from_parts(grid, frame)
+}
+
+/// A straight curve north from START, `n` steps of `step_m`, at `alt_m` AMSL.
+fn north(n: usize, step_m: f64, alt_m: f64) -> Vec<[f64; 3]> {
+    (0..=n)
+        .map(|i| [START[0], START[1] + step_m * i as f64, alt_m])
+        .collect()
+}
+
 /// A 500 m plain with an east-west band `height_m` high across it: the rows whose
 /// centre's y is `in_band`.
 fn plain_with_band(in_band: impl Fn(f64) -> bool, height_m: f32) -> Terrain {
@@ -34,9 +49,7 @@ fn plain_with_band(in_band: impl Fn(f64) -> bool, height_m: f32) -> Terrain {
             h[r * N..(r + 1) * N].fill(height_m);
         }
     }
-    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
-    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
-    Terrain::from_parts(grid, frame)
+    terrain_of(h)
 }
 
 /// A 500 m plain with a wall of 1200 m, three cells thick, across it at RIDGE_Y.
@@ -123,9 +136,7 @@ fn the_library_plans_the_same_route_as_a_take_off_then_a_spiral_that_passes() {
     let t = terrain();
     let r = request(&t);
     // The curve: straight north from the start to the goal at 1500 m, 300 m over the ridge.
-    let curve: Vec<[f64; 3]> = (0..=400)
-        .map(|i| [START[0], START[1] + 15.0 * i as f64, 1500.0])
-        .collect();
+    let curve = north(400, 15.0, 1500.0);
     let checked = mission_from_curve(&t, &r, &curve).unwrap();
     assert!(checked.check.ok(), "{:?}", checked.check.problems);
     let m = &checked.mission;
@@ -170,9 +181,7 @@ fn the_spiral_mission_reads_back_the_same_flight_from_every_format() {
     use mavplan::formats::Format;
     let t = terrain();
     let r = request(&t);
-    let curve: Vec<[f64; 3]> = (0..=400)
-        .map(|i| [START[0], START[1] + 15.0 * i as f64, 1500.0])
-        .collect();
+    let curve = north(400, 15.0, 1500.0);
     let m = mission_from_curve(&t, &r, &curve).unwrap().mission;
     let a = r.aircraft;
     let limits = check_limits(&t, &r);
@@ -216,9 +225,7 @@ fn block_terrain() -> Terrain {
             }
         }
     }
-    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
-    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
-    Terrain::from_parts(grid, frame)
+    terrain_of(h)
 }
 
 #[test]
@@ -575,9 +582,7 @@ fn canyon_terrain() -> Terrain {
             }
         }
     }
-    let grid = ElevationGrid::new(X0, Y0, CELL, N, N, h);
-    let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
-    Terrain::from_parts(grid, frame)
+    terrain_of(h)
 }
 
 #[test]
@@ -594,9 +599,7 @@ fn a_climb_out_follows_a_canyon_off_the_take_off_line_to_a_basin_wide_enough_to_
     let t = canyon_terrain();
     let mut r = request(&t);
     r.aircraft.turn_radius_m = 300.0;
-    let curve: Vec<[f64; 3]> = (0..=400)
-        .map(|i| [START[0], START[1] + 15.0 * i as f64, 2000.0])
-        .collect();
+    let curve = north(400, 15.0, 2000.0);
     let checked = mission_from_curve(&t, &r, &curve).unwrap();
     assert!(checked.check.ok(), "{:?}", checked.check.problems);
     let m = &checked.mission;
@@ -667,9 +670,7 @@ fn a_multirotor_climbs_along_its_first_leg_instead_of_straight_up_to_the_route()
         if land {
             r.end = EndAction::Land;
         }
-        let curve: Vec<[f64; 3]> = (0..=500)
-            .map(|i| [START[0], START[1] + 10.0 * i as f64, 1200.0])
-            .collect();
+        let curve = north(500, 10.0, 1200.0);
         let checked = mission_from_curve(&t, &r, &curve).unwrap();
         assert!(checked.check.ok(), "{:?}", checked.check.problems);
         if land {
@@ -712,9 +713,7 @@ fn a_fixed_wing_route_climbs_from_the_start_at_half_its_limit_over_a_ridge() {
     let t = plain_with_band(|y| (y - (START[1] + 5000.0)).abs() < 1.5 * CELL, 1700.0);
     let mut r = request(&t);
     r.goal = at(&t, START[0], START[1] + 7500.0);
-    let curve: Vec<[f64; 3]> = (0..=500)
-        .map(|i| [START[0], START[1] + 15.0 * i as f64, 2400.0])
-        .collect();
+    let curve = north(500, 15.0, 2400.0);
     let checked = mission_from_curve(&t, &r, &curve).unwrap();
     assert!(checked.check.ok(), "{:?}", checked.check.problems);
     let goal = checked.mission.items.last().unwrap();

@@ -310,11 +310,9 @@ enum State {
         frames: Vec<u8>,
         last_requested: Option<u16>,
         highest_requested: Option<u16>,
-        /// The last item has been sent (asked for or not).
-        sent_last: bool,
-        /// Which items have been sent at least once: an upload is done only when
-        /// every one has (a vehicle that accepts the list before asking for all of
-        /// it does not hold it).
+        /// Which items have been sent at least once (asked for or not): an upload is
+        /// done only when every one has (a vehicle that accepts the list before
+        /// asking for all of it does not hold it).
         sent: Vec<bool>,
     },
     List,
@@ -421,7 +419,6 @@ impl Transfer {
                     items: encoded,
                     last_requested: None,
                     highest_requested: None,
-                    sent_last: false,
                     sent: vec![false; items.len()],
                 };
             }
@@ -635,7 +632,6 @@ impl Transfer {
         if let State::Upload {
             items,
             last_requested: Some(s),
-            sent_last,
             sent,
             ..
         } = &mut self.state
@@ -651,7 +647,6 @@ impl Transfer {
                     .push_back(MavMessage::MISSION_ITEM_INT(next.clone()));
                 sent[s + 1] = true;
             }
-            *sent_last |= s + 2 >= items.len();
             self.arm(now);
         } else {
             self.send_step(now);
@@ -713,7 +708,6 @@ impl Transfer {
             items,
             last_requested,
             highest_requested,
-            sent_last,
             sent,
             ..
         } = &mut self.state
@@ -730,7 +724,6 @@ impl Transfer {
         if new_high {
             *highest_requested = Some(seq);
         }
-        *sent_last |= seq as usize + 1 == items.len();
         sent[seq as usize] = true;
         // Always answer, however often and in whatever order the vehicle asks.
         self.outbox
@@ -754,7 +747,6 @@ impl Transfer {
                 frames,
                 last_requested,
                 highest_requested,
-                sent_last,
                 sent,
             } => {
                 let total = items.len();
@@ -766,7 +758,8 @@ impl Transfer {
                 // MAV_MISSION_ERROR (no transfer in progress): the upload is done and
                 // its final ACK lost or still on the way. The read-back that follows
                 // every upload ([`crate::link::Link::upload`]) shows what it holds.
-                let repeat_after_done = *sent_last && result == MavMissionResult::MAV_MISSION_ERROR;
+                let sent_last = sent.last() == Some(&true);
+                let repeat_after_done = sent_last && result == MavMissionResult::MAV_MISSION_ERROR;
                 if accepted || repeat_after_done {
                     if all_sent && (all_asked || repeat_after_done) {
                         self.answered(now);

@@ -248,45 +248,50 @@ fn too_many_items_is_no_space_after_retries() {
     assert!(e.to_string().contains("no space"), "{e}");
 }
 
-/// A scripted vehicle that answers MISSION_COUNT with one ACK of `result`.
-fn nack(result: MavMissionResult) -> ProtocolError {
-    let now = Instant::now();
-    let wire = mission(Firmware::Px4, 3, AltFrame::Relative).to_wire_items();
-    let mut t = Transfer::new(
+/// MISSION_ACK of the mission list from the vehicle to us.
+fn mission_ack(result: MavMissionResult) -> MavMessage {
+    MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+        target_system: GCS.system,
+        target_component: GCS.component,
+        mavtype: result,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    })
+}
+
+/// The vehicle's MISSION_REQUEST_INT for mission item `seq`.
+fn mission_request(seq: u16) -> MavMessage {
+    MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+        seq,
+        target_system: GCS.system,
+        target_component: GCS.component,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    })
+}
+
+/// An upload of `n` PX4 items in the relative frame, driven by hand.
+fn px4_upload(n: usize, now: Instant) -> Transfer {
+    let wire = mission(Firmware::Px4, n, AltFrame::Relative).to_wire_items();
+    Transfer::new(
         Operation::Upload(wire),
         GCS,
         VEHICLE,
         Timing::default(),
         now,
-    );
+    )
+}
+
+/// A scripted vehicle that answers MISSION_COUNT with one ACK of `result`.
+fn nack(result: MavMissionResult) -> ProtocolError {
+    let now = Instant::now();
+    let mut t = px4_upload(3, now);
     assert!(matches!(
         t.poll_transmit(),
         Some(MavMessage::MISSION_COUNT(_))
     ));
     // The vehicle asks for item 0 first, then refuses.
-    t.handle(
-        now,
-        VEHICLE,
-        &MavMessage::MISSION_REQUEST_INT(
-            mavlink::dialects::ardupilotmega::MISSION_REQUEST_INT_DATA {
-                seq: 0,
-                target_system: GCS.system,
-                target_component: GCS.component,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            },
-        ),
-    );
-    t.handle(
-        now,
-        VEHICLE,
-        &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-            target_system: GCS.system,
-            target_component: GCS.component,
-            mavtype: result,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            opaque_id: 0,
-        }),
-    );
+    t.handle(now, VEHICLE, &mission_request(0));
+    t.handle(now, VEHICLE, &mission_ack(result));
     loop {
         match t.poll_event() {
             Some(Event::Finished(r)) => return r.unwrap_err(),
@@ -322,24 +327,11 @@ fn every_nack_kind_ends_the_upload_with_a_plain_message() {
 #[test]
 fn stale_accept_before_all_items_is_ignored() {
     let now = Instant::now();
-    let wire = mission(Firmware::Px4, 3, AltFrame::Relative).to_wire_items();
-    let mut t = Transfer::new(
-        Operation::Upload(wire),
-        GCS,
-        VEHICLE,
-        Timing::default(),
-        now,
-    );
+    let mut t = px4_upload(3, now);
     t.handle(
         now,
         VEHICLE,
-        &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-            target_system: GCS.system,
-            target_component: GCS.component,
-            mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            opaque_id: 0,
-        }),
+        &mission_ack(MavMissionResult::MAV_MISSION_ACCEPTED),
     );
     assert!(!t.is_finished());
 }
@@ -351,24 +343,8 @@ fn an_accept_after_the_last_item_but_before_the_first_is_not_an_upload() {
     // last had gone, so the upload ended as done, but item 0 never left: the vehicle
     // cannot hold the mission. An upload is done only when every item has been sent.
     let now = Instant::now();
-    let wire = mission(Firmware::Px4, 2, AltFrame::Relative).to_wire_items();
-    let mut t = Transfer::new(
-        Operation::Upload(wire),
-        GCS,
-        VEHICLE,
-        Timing::default(),
-        now,
-    );
-    t.handle(
-        now,
-        VEHICLE,
-        &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
-            seq: 1,
-            target_system: GCS.system,
-            target_component: GCS.component,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-        }),
-    );
+    let mut t = px4_upload(2, now);
+    t.handle(now, VEHICLE, &mission_request(1));
     let mut sent = Vec::new();
     while let Some(m) = t.poll_transmit() {
         if let MavMessage::MISSION_ITEM_INT(d) = m {
@@ -379,13 +355,7 @@ fn an_accept_after_the_last_item_but_before_the_first_is_not_an_upload() {
     t.handle(
         now,
         VEHICLE,
-        &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-            target_system: GCS.system,
-            target_component: GCS.component,
-            mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            opaque_id: 0,
-        }),
+        &mission_ack(MavMissionResult::MAV_MISSION_ACCEPTED),
     );
     while let Some(e) = t.poll_event() {
         assert!(

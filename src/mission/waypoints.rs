@@ -224,13 +224,30 @@ fn check_waypoints(
     (fp, r)
 }
 
+/// The lowest value in `lo..=hi` at which `passes` holds, to a metre, given that it
+/// holds at `hi`. Passing grows with the altitude (the clearance along a leg grows with
+/// the altitude of its ends), so the boundary is (nearly always) one crossing; where it
+/// is not, a higher value than the lowest that passes is found, never one that fails.
+fn lowest_passing(mut lo: f64, mut hi: f64, mut passes: impl FnMut(f64) -> bool) -> f64 {
+    if passes(lo) {
+        return lo;
+    }
+    while hi - lo > 1.0 {
+        let mid = 0.5 * (lo + hi);
+        if passes(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
 /// Lower waypoint `k` of a path that passes the check towards `floor_m`, as far as
 /// the path still passes it (to a metre): a multirotor then climbs along its first
 /// leg instead of straight up over the start (`k` = 0, the take-off's top), or comes
 /// down along its last leg instead of straight down over the goal. The vertical part
-/// is flown either way; along the leg it is flown while going somewhere. The result
-/// always passes: the search keeps the lowest altitude found to pass, which is the
-/// one given when none lower does.
+/// is flown either way; along the leg it is flown while going somewhere.
 pub fn lower_end(
     wps: &mut [PathPoint],
     k: usize,
@@ -242,41 +259,21 @@ pub fn lower_end(
     if wps.len() < 2 || given <= floor_m {
         return;
     }
-    let mut passes_at = |alt_m: f64| {
+    let alt = lowest_passing(floor_m, given, |alt_m| {
         wps[k].alt_m = alt_m;
         check_waypoints(wps, grid, s).1.ok()
-    };
-    let (mut lo, mut hi) = (floor_m, given);
-    if !passes_at(given) {
-        wps[k].alt_m = given;
-        return;
-    }
-    if passes_at(lo) {
-        return;
-    }
-    // lo fails, hi passes. The clearance along a leg grows with the altitude of its
-    // end, so the boundary is (nearly always) one crossing; where it is not, a higher
-    // altitude than the lowest that passes is found, never one that fails.
-    while hi - lo > 1.0 {
-        let mid = 0.5 * (lo + hi);
-        if passes_at(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    wps[k].alt_m = hi;
+    });
+    wps[k].alt_m = alt;
 }
 
 /// Cap the altitudes of a path that passes the check by a ramp: from `floor_m` at
-/// waypoint `from` (0, the start, or the last one, the goal), rising at `slope_deg`
-/// with the horizontal distance along the path away from it, raised by the least
-/// height (to a metre) at which the capped path still passes. The route then climbs
-/// from the start (or comes down to the goal) at the limit wherever the terrain lets
-/// it, instead of standing at the planner's slice altitude from end to end: a fixed
-/// wing needs no long helix to reach it. Only the waypoints the ramp lowers are
-/// changed; with the ramp at the highest waypoint the path is the one given, which
-/// passes, so the result always passes.
+/// the start (`from_start`) or the goal, rising at `slope_deg` with the horizontal
+/// distance along the path away from it, raised by the least height (to a metre) at
+/// which the capped path still passes, plus [`RAMP_SLACK_M`]. The route then climbs
+/// from the start (or comes down to the goal) wherever the terrain lets it, instead of
+/// standing at the planner's slice altitude from end to end: a fixed wing needs no
+/// long helix to reach it. With the ramp at the highest waypoint the path is the one
+/// given, which passes, so the result always passes.
 pub fn cap_by_ramp(
     wps: &mut [PathPoint],
     from_start: bool,
@@ -289,7 +286,7 @@ pub fn cap_by_ramp(
     if n < 2 {
         return;
     }
-    let given: Vec<PathPoint> = wps.to_vec();
+    let given: Vec<f64> = wps.iter().map(|p| p.alt_m).collect();
     // Horizontal distance of each waypoint from the ramp's foot, along the path.
     let mut dist = vec![0.0; n];
     let order: Vec<usize> = if from_start {
@@ -298,38 +295,31 @@ pub fn cap_by_ramp(
         (0..n).rev().collect()
     };
     for w in order.windows(2) {
-        let (a, b) = (given[w[0]], given[w[1]]);
+        let (a, b) = (wps[w[0]], wps[w[1]]);
         dist[w[1]] = dist[w[0]] + (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
     }
     let rise = slope_deg.to_radians().tan();
-    let top = given.iter().map(|p| p.alt_m).fold(f64::MIN, f64::max);
-    let mut passes_at = |h: f64| {
-        for k in 0..n {
-            wps[k].alt_m = given[k].alt_m.min(floor_m + h + rise * dist[k]);
+    let top = (given.iter().copied().fold(f64::MIN, f64::max) - floor_m).max(0.0);
+    let apply = |wps: &mut [PathPoint], h: f64| {
+        for (k, p) in wps.iter_mut().enumerate() {
+            p.alt_m = given[k].min(floor_m + h + rise * dist[k]);
         }
+    };
+    let passes_at = |wps: &mut [PathPoint], h: f64| {
+        apply(wps, h);
         check_waypoints(wps, grid, s).1.ok()
     };
-    let (mut lo, mut hi) = (0.0, (top - floor_m).max(0.0));
-    if passes_at(lo) {
-        return;
-    }
-    // lo fails, hi passes (the path as given).
-    while hi - lo > 1.0 {
-        let mid = 0.5 * (lo + hi);
-        if passes_at(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
+    let h = lowest_passing(0.0, top, |h| passes_at(wps, h));
     // The ramp leaves the legs it lowers as close to the clearance as the check
     // allows; a few metres more cost nothing in length and cover what the check's
     // model of a leg (straight in the local frame, the bilinear ground) and an
     // autopilot's (straight in latitude and longitude over the DEM's pixels) differ
-    // by on a long leg: half a metre, seen on the shipped Exploradores mission.
-    let slack = (hi + RAMP_SLACK_M).min((top - floor_m).max(0.0));
-    if !passes_at(slack) && !passes_at(hi) {
-        wps.copy_from_slice(&given);
+    // by on a long leg: half a metre, seen on the shipped Exploradores mission. (A
+    // ramp from the floor itself is not raised: it holds the clearance over the start
+    // or the goal already.) The last height tried may have failed: the one kept is
+    // set again.
+    if h > 0.0 && !passes_at(wps, (h + RAMP_SLACK_M).min(top)) {
+        apply(wps, h);
     }
 }
 

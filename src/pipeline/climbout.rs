@@ -110,17 +110,7 @@ impl Context<'_> {
 pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidate>, MissionError> {
     let mut keyed: Vec<(f64, Mission)> = ms
         .into_iter()
-        .map(|m| {
-            let len = build_flight(
-                &m,
-                ctx.aircraft,
-                ctx.terrain.ground(),
-                &ctx.terrain.frame,
-                &ctx.settings,
-            )
-            .map_or(f64::INFINITY, |f| f.length_m());
-            (len, m)
-        })
+        .map(|m| (flown_length_m(ctx, &m), m))
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut tried = Vec::with_capacity(keyed.len());
@@ -153,33 +143,23 @@ pub(crate) fn best_climb_out(
     base_len: usize,
     ms: Vec<Mission>,
 ) -> Result<Option<Candidate>, MissionError> {
-    let cut = |m: &Mission| {
-        let mut c = m.clone();
-        // Take-off, speed change, the climb-out's items, two route waypoints.
-        c.items
-            .truncate((m.items.len() + 4).saturating_sub(base_len));
-        c
-    };
-    let mut keyed: Vec<(f64, Mission)> = ms
+    // Each variant with its climb-out alone: take-off, speed change, the climb-out's
+    // items, two route waypoints; and that part's flown length.
+    let mut keyed: Vec<(f64, Mission, Mission)> = ms
         .into_iter()
         .map(|m| {
-            let len = build_flight(
-                &cut(&m),
-                ctx.aircraft,
-                ctx.terrain.ground(),
-                &ctx.terrain.frame,
-                &ctx.settings,
-            )
-            .map_or(f64::INFINITY, |f| f.length_m());
-            (len, m)
+            let mut cut = m.clone();
+            cut.items
+                .truncate((m.items.len() + 4).saturating_sub(base_len));
+            (flown_length_m(ctx, &cut), cut, m)
         })
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let total = keyed.len();
     let mut whole: Vec<Candidate> = Vec::new();
     let mut screened_out: Vec<(usize, f64, Mission)> = Vec::new();
-    for (len_m, m) in keyed {
-        let screen = ctx.check(cut(&m))?;
+    for (len_m, cut, m) in keyed {
+        let screen = ctx.check(cut)?;
         if !screen.check.ok() {
             tracing::trace!(
                 "climb-out of {:.0} m screened out: {}",
@@ -221,6 +201,19 @@ pub(crate) fn best_climb_out(
         }
     }
     Ok(best(whole))
+}
+
+/// The horizontal length `m` flies, infinite when its flight cannot be built (it
+/// sorts last).
+fn flown_length_m(ctx: &Context, m: &Mission) -> f64 {
+    build_flight(
+        m,
+        ctx.aircraft,
+        ctx.terrain.ground(),
+        &ctx.terrain.frame,
+        &ctx.settings,
+    )
+    .map_or(f64::INFINITY, |f| f.length_m())
 }
 
 fn problems_text(c: &MissionCheck) -> String {

@@ -171,7 +171,8 @@ pub(crate) fn plan_fence(
 /// metres): one every `rally_spacing_m` and one at the goal, at most
 /// [`MAX_RALLY_POINTS`]. Each is at the altitude (relative to home) that keeps the
 /// clearance above the highest ground under its loiter circle (`loiter_radius_m`)
-/// widened by the lateral margin, plus the file rounding. Where that is above the
+/// widened by the lateral margin, plus the file rounding, at the position as the file
+/// holds it (rounded to 1e-7°). Where that is above the
 /// ceiling, the lowest such place within a quarter spacing along the route is taken
 /// instead; where there is none, there is no rally point, and a note says so.
 pub(crate) fn rally_points(
@@ -189,47 +190,46 @@ pub(crate) fn rally_points(
         cum.push(cum.last().copied().unwrap_or(0.0) + l);
     }
     let total = cum.last().copied().unwrap_or(0.0);
-    let need_amsl = |p: [f64; 2]| -> Option<f64> {
-        let hi = ground
-            .highest_in_m(&circle_polygon(p, loiter_radius_m + r.lateral_margin_m))
+    // A rally point at `p` as the file holds it (rounded to 1e-7°, which moves the
+    // circle by up to a centimetre: on a steep slope that can take in higher ground
+    // than the exact position does), and the altitude its circle needs there.
+    let stored_need = |p: [f64; 2]| -> Option<(f64, RallyPoint)> {
+        let g = t.frame.to_wgs84(p[0], p[1]).ok()?;
+        let stored = RallyPoint::new(g.lat_deg, g.lon_deg, 0.0, AltFrame::Relative);
+        let (x, y) = t
+            .frame
+            .to_local(Wgs84 {
+                lat_deg: stored.lat_deg(),
+                lon_deg: stored.lon_deg(),
+            })
             .ok()?;
-        Some(hi + r.clearance_m + FILE_ROUNDING_M)
+        let hi = ground
+            .highest_in_m(&circle_polygon(
+                [x, y],
+                loiter_radius_m + r.lateral_margin_m,
+            ))
+            .ok()?;
+        Some((hi + r.clearance_m + FILE_ROUNDING_M, stored))
     };
     let ceiling = r.ceiling_amsl_m - FILE_ROUNDING_M;
     let mut out: Vec<RallyPoint> = Vec::new();
     let wanted = rally_positions(route_m, r.rally_spacing_m, MAX_RALLY_POINTS);
     let step_m = t.grid.cell_m().max(50.0);
     for (k, &(p, d)) in wanted.iter().enumerate() {
-        let mut best = need_amsl(p).filter(|a| *a <= ceiling).map(|a| (a, p));
+        let mut best = stored_need(p).filter(|b| b.0 <= ceiling);
         if best.is_none() {
             let reach = 0.25 * r.rally_spacing_m.min(total);
             let n = (reach / step_m).ceil() as i64;
             for j in -n..=n {
                 let dd = (d + j as f64 * step_m).clamp(0.0, total);
                 let q = point_at(route_m, &cum, dd);
-                if let Some(a) = need_amsl(q).filter(|a| *a <= ceiling)
-                    && best.is_none_or(|b| a < b.0)
+                if let Some(c) = stored_need(q).filter(|c| c.0 <= ceiling)
+                    && best.is_none_or(|b| c.0 < b.0)
                 {
-                    best = Some((a, q));
+                    best = Some(c);
                 }
             }
         }
-        // Held where the file puts it: the position rounded to 1e-7° moves the circle
-        // by up to a centimetre, which on a steep slope can take in one more cell of
-        // higher ground than the exact position did.
-        let best = best.and_then(|(_, q)| {
-            let g = t.frame.to_wgs84(q[0], q[1]).ok()?;
-            let stored = RallyPoint::new(g.lat_deg, g.lon_deg, 0.0, AltFrame::Relative);
-            let (x, y) = t
-                .frame
-                .to_local(Wgs84 {
-                    lat_deg: stored.lat_deg(),
-                    lon_deg: stored.lon_deg(),
-                })
-                .ok()?;
-            let amsl = need_amsl([x, y])?;
-            (amsl <= ceiling).then_some((amsl, stored))
-        });
         let Some((amsl, stored)) = best else {
             notes.push(format!(
                 "no rally point near {:.1} km along the route{}: no loiter circle there keeps \
