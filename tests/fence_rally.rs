@@ -5,13 +5,13 @@
 //!   store, with the ceiling as its altitude limit;
 //! - a rally point at a goal whose loiter circle covers the apex of a cone: the
 //!   altitude is the apex plus the clearance (plus the 1 cm file rounding), relative
-//!   to home; the check passes it and refuses it a metre lower;
+//!   to home, up to the whole metre; the check passes it and refuses it 1.5 m lower;
 //! - a no-fly square across the straight line: the planned route goes round it (the
 //!   check finds no problem), and the check fails a flight straight through it.
 
 use mavplan::Wgs84;
 use mavplan::mission::check::ProblemKind;
-use mavplan::mission::fence::{FencePoint, FencePolygon};
+use mavplan::mission::fence::{FencePoint, FencePolygon, RallyPoint};
 use mavplan::mission::fence_plan::{MAX_FENCE_ITEMS, distance_to_edges, inside};
 use mavplan::mission::mission_check::check_mission;
 use mavplan::mission::{
@@ -208,21 +208,22 @@ fn a_rally_point_over_a_cone_takes_the_apex_plus_the_clearance() {
         (p[0] - g[0]).abs() < 0.05 && (p[1] - g[1]).abs() < 0.05,
         "{p:?}"
     );
-    // 900 m apex + 150 m clearance + 0.01 m rounding - 500 m home = 550.01 m.
-    assert!((f64::from(rp.alt_m) - 550.01).abs() < 2e-3, "{}", rp.alt_m);
+    // 900 m apex + 150 m clearance + 0.01 m rounding - 500 m home = 550.01 m, up to
+    // the whole metre ArduPilot stores: 551 m.
+    assert_eq!(rp.alt_m, 551.0);
 
-    // The check, on the mission as written: passes; a metre lower, the rally point fails.
+    // The check, on the mission as written: passes; 1.5 m lower, the rally point fails.
     let a = Aircraft::defaults(VehicleKind::Multirotor);
     let limits = check_limits(&t, &r);
     let ok = check_mission(m, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
     assert!(ok.ok(), "{:?}", ok.problems);
     let mut low = m.clone();
-    low.rally[0].alt_m -= 1.0;
+    low.rally[0].alt_m -= 1.5;
     let bad = check_mission(&low, &t.grid, &t.frame, &limits, &a, a.turn_radius_m).unwrap();
     let kinds: Vec<ProblemKind> = bad.problems.iter().map(|p| p.kind).collect();
     assert_eq!(kinds, vec![ProblemKind::RallyPointUnsafe]);
     assert!(
-        bad.problems[0].message.contains("149.0 m above"),
+        bad.problems[0].message.contains("149.5 m above"),
         "{}",
         bad.problems[0].message
     );
@@ -340,8 +341,8 @@ fn rally_points_on_a_cliff_edge_keep_the_clearance_where_the_file_puts_them() {
         assert!(c.check.ok(), "route {k}: {:?}", c.check.problems);
         let m = &c.mission;
         assert!(m.rally.len() >= 7, "{:?}", m.rally);
-        // Each is 150 m above the highest ground its circle reaches as written, within
-        // the file rounding, by the cliff's 100 m/m.
+        // Each is 150 m above the highest ground its circle reaches as written, by the
+        // cliff's 100 m/m, and less than the whole metre it is rounded up to above it.
         for rp in &m.rally {
             let p = local(&t, rp.lat_deg(), rp.lon_deg());
             let reach = p[0] + 30.0 / (std::f64::consts::PI / 24.0).cos() - x_low;
@@ -349,10 +350,95 @@ fn rally_points_on_a_cliff_edge_keep_the_clearance_where_the_file_puts_them() {
             let high = 100.0 * reach;
             let above_plain = f64::from(rp.alt_m) - 150.0;
             assert!(
-                above_plain >= high && above_plain < high + 0.1,
+                above_plain >= high && above_plain < high + 1.0,
                 "route {k}, rally point at {p:?}: {above_plain} m above the plain for {high} m \
                  of cliff"
             );
         }
     }
+}
+
+#[test]
+fn a_mission_that_ends_in_rtl_keeps_only_the_rally_points_its_return_does_not_pick() {
+    // Straight north 6 km over a plain, then RTL, a rally point every 2 km along the
+    // route (at 2 and 4 km) and one at the goal. The return begins at the goal, 6 km
+    // from home; the rally points are 4 km, 2 km and 0 m from it.
+    use mavplan::mission::build::EndAction;
+    let t = terrain(|_, _| 0.0);
+    let s = [X0 + 4500.0, Y0 - 8000.0];
+    let g = [X0 + 4500.0, Y0 - 2000.0];
+    let curve: Vec<[f64; 3]> = (0..=600)
+        .map(|i| [s[0], s[1] + 10.0 * i as f64, 800.0])
+        .collect();
+    let plan = |firmware: Firmware| {
+        let mut r = request(&t, s, g);
+        r.firmware = firmware;
+        r.end = EndAction::Rtl;
+        r.rally_spacing_m = 2000.0;
+        let c = mission_from_curve(&t, &r, &curve).unwrap();
+        assert!(c.check.ok(), "{:?}", c.check.problems);
+        (r, c)
+    };
+    // ArduCopter: only the goal's is within RALLY_LIMIT_KM's 0.3 km of the return's
+    // start; the two along the route stay.
+    let (r, c) = plan(Firmware::ArduPilot);
+    let north: Vec<f64> = c
+        .mission
+        .rally
+        .iter()
+        .map(|p| local(&t, p.lat_deg(), p.lon_deg())[1] - s[1])
+        .collect();
+    assert_eq!(north.len(), 2, "{north:?}");
+    assert!((north[0] - 2000.0).abs() < 1.0 && (north[1] - 4000.0).abs() < 1.0);
+    assert!(
+        c.check
+            .notes
+            .iter()
+            .any(|n| n.contains("1 rally point(s) left out")),
+        "{:?}",
+        c.check.notes
+    );
+    // The check refuses the same mission with a rally point at the goal: ArduCopter's
+    // return would stop there.
+    let mut at_goal = c.mission.clone();
+    let gp = at(&t, g[0], g[1]);
+    let alt = at_goal.rally[0].alt_m;
+    at_goal.rally.push(RallyPoint::new(
+        gp.lat_deg,
+        gp.lon_deg,
+        f64::from(alt),
+        AltFrame::Relative,
+    ));
+    let a = Aircraft::defaults(VehicleKind::Multirotor);
+    let limits = check_limits(&t, &r);
+    let settings = mavplan::mission::flight::FlightSettings {
+        turn_radius_m: 0.0,
+        climb_deg: a.max_climb_deg,
+        descent_deg: a.max_descent_deg,
+        rtl_alt_above_home_m: c.rtl_alt_above_home_m,
+        rtl_loiter_radius_m: 0.0,
+    };
+    let check = |m: &Mission, s: &mavplan::mission::flight::FlightSettings| {
+        mavplan::mission::mission_check::check_mission_with(m, &t.grid, &t.frame, &limits, &a, s)
+            .unwrap()
+    };
+    assert!(check(&c.mission, &settings).ok());
+    let bad = check(&at_goal, &settings);
+    let kinds: Vec<ProblemKind> = bad.problems.iter().map(|p| p.kind).collect();
+    assert_eq!(
+        kinds,
+        vec![ProblemKind::ReturnsToRallyPoint],
+        "{:?}",
+        bad.problems
+    );
+    assert!(
+        bad.problems[0].message.contains("rally point 2 is 0.00 km"),
+        "{}",
+        bad.problems[0].message
+    );
+
+    // PX4 returns to the closest of home and the rally points: every point of a straight
+    // route is nearer its end than home is, so none is kept.
+    let (_, c) = plan(Firmware::Px4);
+    assert!(c.mission.rally.is_empty(), "{:?}", c.mission.rally);
 }

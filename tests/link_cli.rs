@@ -1,11 +1,12 @@
 //! The `upload`, `download`, `clear` and `sim-vehicle` commands end to end: exit codes
 //! for bad input, and the whole flow against the `sim-vehicle` binary over UDP.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::mpsc;
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
+
+mod common;
+use common::{sim, sim_with};
 
 fn mavplan() -> Command {
     Command::new(env!("CARGO_BIN_EXE_mavplan"))
@@ -136,54 +137,6 @@ fn a_file_that_is_not_a_mission_is_exit_3_before_any_link() {
     ] {
         let o = run(mavplan().args(["upload", &f, "--link", &addr, "--timeout", "30"]));
         assert_eq!(code(&o), 3, "{f}: {}", stderr(&o));
-    }
-}
-
-struct Sim {
-    child: Child,
-    address: String,
-}
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn sim(firmware: &str) -> Sim {
-    sim_with(firmware, &[])
-}
-
-fn sim_with(firmware: &str, extra: &[&str]) -> Sim {
-    let mut child = mavplan()
-        .args([
-            "sim-vehicle",
-            "--listen",
-            "udpin:127.0.0.1:0",
-            "--firmware",
-            firmware,
-            "--seconds",
-            "120",
-        ])
-        .args(extra)
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("sim runs");
-    let err = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            if let Some(rest) = line.split(" listening on udpin:").nth(1) {
-                let _ = tx.send(rest.split_whitespace().next().unwrap_or("").to_string());
-            }
-        }
-    });
-    let hostport = rx.recv_timeout(Duration::from_secs(20)).expect("sim ready");
-    let port = hostport.rsplit(':').next().unwrap();
-    Sim {
-        child,
-        address: format!("udpout:127.0.0.1:{port}"),
     }
 }
 

@@ -1,10 +1,13 @@
 //! Every shipped mission spec plans, writes its five files, passes `mavplan check`
 //! from both the .plan and the .waypoints it wrote, loads in pymavlink, and has no
 //! leg below the requested clearance by an independent sampler (pymavlink reading
-//! the .waypoints, gdallocationinfo giving the ground).
+//! the .waypoints, gdallocationinfo giving the ground). Its fence and rally points go
+//! to a `sim-vehicle` of each firmware and come back as the file has them.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+mod common;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -94,6 +97,23 @@ fn plan_and_check(spec: &Path) {
         assert_eq!(code, 0, "{name}: check {file}: {stdout}\n{stderr}");
         assert!(stdout.contains("PASS"), "{stdout}");
     }
+    // PX4 has no terrain frame (it refuses the upload), so such a mission goes to
+    // ArduPilot only.
+    let frame = t
+        .get("frame")
+        .and_then(|f| f.as_str())
+        .unwrap_or("relative");
+    let firmwares: &[&str] = if frame == "terrain" {
+        &["ardupilot"]
+    } else {
+        &["px4", "ardupilot"]
+    };
+    round_trip_fence_and_rally(
+        name,
+        &out.path().join(format!("{name}.plan")),
+        out.path(),
+        firmwares,
+    );
     let wp = out.path().join(format!("{name}.waypoints"));
     let (code, stdout, stderr) = run(python("wp_load.py").arg(&wp));
     assert_eq!(
@@ -118,6 +138,92 @@ fn plan_and_check(spec: &Path) {
             c >= clearance,
             "{name}: leg {leg} below the {clearance} m clearance"
         );
+    }
+}
+
+/// The fence polygons and rally points of a `.plan` as (inclusion, vertices) and
+/// (lat, lon, alt) lists.
+#[allow(clippy::type_complexity)]
+fn fence_and_rally(plan: &Path) -> (Vec<(bool, Vec<(f64, f64)>)>, Vec<(f64, f64, f64)>) {
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(plan).unwrap()).unwrap();
+    let num = |v: &serde_json::Value| v.as_f64().unwrap();
+    let polys = j["geoFence"]["polygons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["inclusion"].as_bool().unwrap(),
+                p["polygon"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| (num(&v[0]), num(&v[1])))
+                    .collect(),
+            )
+        })
+        .collect();
+    let rally = j["rallyPoints"]["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (num(&p[0]), num(&p[1]), num(&p[2])))
+        .collect();
+    (polys, rally)
+}
+
+/// Upload the `.plan` (mission, fence and rally points, each verified by read-back)
+/// to a simulated vehicle of each firmware given, download it again, and find the
+/// same fence and rally points: positions to the 1e-7° MAVLink carries, altitudes
+/// exactly (ArduPilot keeps whole metres, and the plan writes whole metres).
+fn round_trip_fence_and_rally(name: &str, plan: &Path, dir: &Path, firmwares: &[&str]) {
+    let (polys, rally) = fence_and_rally(plan);
+    assert!(
+        polys.iter().any(|p| p.0 && p.1.len() >= 3),
+        "{name}: an inclusion fence"
+    );
+    assert!(!rally.is_empty(), "{name}: rally points");
+    for &firmware in firmwares {
+        let sim = common::sim(firmware);
+        let (code, stdout, stderr) =
+            run(mavplan()
+                .arg("upload")
+                .arg(plan)
+                .args(["--link", &sim.address, "--json"]));
+        assert_eq!(code, 0, "{name} to {firmware}: {stdout}\n{stderr}");
+        let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        let lists: Vec<&str> = j["lists"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|l| l["list"].as_str().unwrap())
+            .collect();
+        assert_eq!(lists, ["mission", "fence", "rally"], "{name} to {firmware}");
+        let back = dir.join(format!("{name}.{firmware}.back.plan"));
+        let (code, stdout, stderr) = run(mavplan()
+            .args(["download", "--link", &sim.address, "--out"])
+            .arg(&back));
+        assert_eq!(code, 0, "{name} from {firmware}: {stdout}\n{stderr}");
+        let (polys_back, rally_back) = fence_and_rally(&back);
+        assert_eq!(polys_back.len(), polys.len(), "{name} via {firmware}");
+        for (a, b) in polys.iter().zip(&polys_back) {
+            assert_eq!(a.0, b.0, "{name} via {firmware}: inclusion");
+            assert_eq!(a.1.len(), b.1.len(), "{name} via {firmware}: vertices");
+            for (p, q) in a.1.iter().zip(&b.1) {
+                assert!(
+                    (p.0 - q.0).abs() < 1.5e-7 && (p.1 - q.1).abs() < 1.5e-7,
+                    "{name} via {firmware}: fence vertex {p:?} came back as {q:?}"
+                );
+            }
+        }
+        assert_eq!(rally_back.len(), rally.len(), "{name} via {firmware}");
+        for (p, q) in rally.iter().zip(&rally_back) {
+            assert!(
+                (p.0 - q.0).abs() < 1.5e-7 && (p.1 - q.1).abs() < 1.5e-7 && p.2 == q.2,
+                "{name} via {firmware}: rally point {p:?} came back as {q:?}"
+            );
+        }
     }
 }
 

@@ -181,9 +181,14 @@ fn fence_summary(m: &crate::mission::Mission, req: &MissionRequest) -> CliResult
         )?;
     }
     outln!(
-        "  rally points     {} along the route and at the goal (every {:.1} km, or wider \
-         to stay within PX4's {}), altitudes above home",
+        "  rally points     {} along the route{} (every {:.1} km, or wider to stay within \
+         PX4's {}), altitudes above home",
         m.rally.len(),
+        if req.end == crate::mission::build::EndAction::Rtl {
+            " (none where the closing RTL would pick one over home)"
+        } else {
+            " and at the goal"
+        },
         req.rally_spacing_m / 1000.0,
         crate::mission::fence_plan::MAX_RALLY_POINTS
     )?;

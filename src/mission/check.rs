@@ -103,6 +103,9 @@ pub enum ProblemKind {
     /// A rally point's loiter circle does not keep the clearance over the terrain,
     /// rises above the ceiling, or is over unknown ground.
     RallyPointUnsafe,
+    /// The mission ends in RTL, but from where it begins the firmware would return
+    /// to a rally point, not home as the check models the return.
+    ReturnsToRallyPoint,
 }
 
 /// What a part of a path is called in a message ("the leg", "the turn arc", ...).

@@ -9,6 +9,8 @@
 //! - [`rally_positions`]: where along a path to put a rally point every so many metres.
 //! - point-in-polygon and distance helpers the check uses.
 
+use super::aircraft::VehicleKind;
+use super::model::Firmware;
 use geo::{
     Contains, ConvexHull, Distance, Euclidean, Intersects, Line, LineString, MultiPoint, Point,
     Polygon,
@@ -235,9 +237,153 @@ pub fn point_at(path: &[[f64; 2]], cum: &[f64], d_m: f64) -> [f64; 2] {
     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
 
+/// ArduPilot's `RALLY_LIMIT_KM` and `RALLY_INCL_HOME` defaults (libraries/AP_Rally):
+/// 0.3 km and 1 on Copter, 5 km and 0 on Plane.
+pub fn ardupilot_rally_defaults(kind: VehicleKind) -> (f64, bool) {
+    match kind {
+        VehicleKind::Multirotor => (300.0, true),
+        VehicleKind::FixedWing => (5000.0, false),
+    }
+}
+
+/// How far apart (as a share of the distance) our local-frame distances and a
+/// firmware's may be: both are near-exact over a mission's tens of kilometres, but a
+/// choice between two places at almost the same distance is not one to trust.
+pub const RTL_DISTANCE_TOLERANCE: f64 = 0.005;
+
+/// The rally point an RTL may go to instead of home, begun anywhere within
+/// `slack_m` of `from_m` (where the mission's last waypoint counts as reached), by
+/// the firmware's own choice at its default parameters (None: home):
+/// - PX4 (`RTL_TYPE` 0): the closest of home and the rally ("safe") points;
+/// - ArduPilot (`AP_Rally::calc_best_rally_or_home_location`): the nearest rally point
+///   unless it is beyond `RALLY_LIMIT_KM`, and then only if it is nearer than home
+///   when `RALLY_INCL_HOME` is set ([`ardupilot_rally_defaults`]).
+///
+/// Distances are horizontal. A rally point is returned when it wins from some place in
+/// the slack circle, or when the two distances are within [`RTL_DISTANCE_TOLERANCE`].
+pub fn rtl_rally_choice(
+    firmware: Firmware,
+    kind: VehicleKind,
+    from_m: [f64; 2],
+    home_m: [f64; 2],
+    rally_m: &[[f64; 2]],
+    slack_m: f64,
+) -> Option<usize> {
+    let d = |p: [f64; 2]| (p[0] - from_m[0]).hypot(p[1] - from_m[1]);
+    let tol = |a: f64| slack_m + RTL_DISTANCE_TOLERANCE * a;
+    let home = d(home_m);
+    // The nearest rally point, and whether it may be nearer than home somewhere.
+    let (k, near) = rally_m
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (k, d(*p)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let beats_home = near - tol(near) <= home + tol(home);
+    match firmware {
+        Firmware::Px4 => beats_home.then_some(k),
+        Firmware::ArduPilot => {
+            let (limit_m, incl_home) = ardupilot_rally_defaults(kind);
+            let within_limit = near - tol(near) <= limit_m;
+            (within_limit && (!incl_home || beats_home)).then_some(k)
+        }
+    }
+}
+
+/// The rally points a mission that ends in RTL can carry without its own return
+/// going anywhere but home: indices into `rally_m` of those kept, the nearest dropped
+/// while the firmware's rule ([`rtl_rally_choice`]) would pick it. On PX4 that leaves
+/// only points farther from the RTL's start than home is (none along a straight
+/// route); on ArduPilot those beyond `RALLY_LIMIT_KM`'s default.
+pub fn rally_kept_for_rtl(
+    firmware: Firmware,
+    kind: VehicleKind,
+    from_m: [f64; 2],
+    home_m: [f64; 2],
+    rally_m: &[[f64; 2]],
+    slack_m: f64,
+) -> Vec<usize> {
+    let mut kept: Vec<usize> = (0..rally_m.len()).collect();
+    loop {
+        let pts: Vec<[f64; 2]> = kept.iter().map(|&i| rally_m[i]).collect();
+        match rtl_rally_choice(firmware, kind, from_m, home_m, &pts, slack_m) {
+            Some(j) => {
+                kept.remove(j);
+            }
+            None => return kept,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const MR: VehicleKind = VehicleKind::Multirotor;
+    const FW: VehicleKind = VehicleKind::FixedWing;
+
+    #[test]
+    fn px4_returns_to_a_rally_point_nearer_than_home_and_to_home_otherwise() {
+        // From the origin, home 10 km east.
+        let home = [10_000.0, 0.0];
+        let pick = |r: [f64; 2], slack: f64| {
+            rtl_rally_choice(Firmware::Px4, FW, [0.0, 0.0], home, &[r], slack)
+        };
+        assert_eq!(pick([-6_000.0, 0.0], 0.0), Some(0));
+        // 11 km against 10 km: home, however the two distances are measured (0.5 %).
+        assert_eq!(pick([-11_000.0, 0.0], 0.0), None);
+        // Reached 500 m short of the waypoint, towards the rally point: 10.5 km to
+        // each, a tie.
+        assert_eq!(pick([-11_000.0, 0.0], 500.0), Some(0));
+    }
+
+    #[test]
+    fn arducopter_takes_a_rally_point_only_within_300_m_and_nearer_than_home() {
+        let pick = |r: [f64; 2], home: [f64; 2]| {
+            rtl_rally_choice(Firmware::ArduPilot, MR, [0.0, 0.0], home, &[r], 2.0)
+        };
+        // 1 km away, beyond RALLY_LIMIT_KM 0.3: home, though home is 10 km off.
+        assert_eq!(pick([1_000.0, 0.0], [10_000.0, 0.0]), None);
+        assert_eq!(pick([200.0, 0.0], [10_000.0, 0.0]), Some(0));
+        // 200 m away but home 100 m away (RALLY_INCL_HOME 1): home.
+        assert_eq!(pick([200.0, 0.0], [0.0, 100.0]), None);
+    }
+
+    #[test]
+    fn arduplane_takes_a_rally_point_within_5_km_even_when_home_is_nearer() {
+        let pick = |r: [f64; 2], home: [f64; 2]| {
+            rtl_rally_choice(Firmware::ArduPilot, FW, [0.0, 0.0], home, &[r], 0.0)
+        };
+        // RALLY_INCL_HOME 0: the 4 km rally point wins over a home 2 km away.
+        assert_eq!(pick([4_000.0, 0.0], [2_000.0, 0.0]), Some(0));
+        assert_eq!(pick([6_000.0, 0.0], [50_000.0, 0.0]), None);
+    }
+
+    #[test]
+    fn an_rtl_mission_keeps_the_rally_points_its_return_does_not_pick() {
+        // A straight route from home, 20 km east, to the goal at the origin, a rally
+        // point every 4 km and at the goal.
+        let rally: Vec<[f64; 2]> = (0..5).map(|k| [k as f64 * 4_000.0, 0.0]).collect();
+        let home = [20_000.0, 0.0];
+        // ArduCopter: only the goal's is within 300 m.
+        assert_eq!(
+            rally_kept_for_rtl(Firmware::ArduPilot, MR, [0.0, 0.0], home, &rally, 2.0),
+            vec![1, 2, 3, 4]
+        );
+        // ArduPlane: the goal's and the one 4 km away are within 5 km (with 400 m of
+        // slack, the one at 4 km is; the one at 8 km is not).
+        assert_eq!(
+            rally_kept_for_rtl(Firmware::ArduPilot, FW, [0.0, 0.0], home, &rally, 400.0),
+            vec![2, 3, 4]
+        );
+        // PX4: every point of a straight route is nearer its end than home is.
+        assert!(rally_kept_for_rtl(Firmware::Px4, MR, [0.0, 0.0], home, &rally, 2.0).is_empty());
+        // A point behind home (farther than home from the goal) stays.
+        let behind = [[0.0, 0.0], [24_000.0, 0.0]];
+        assert_eq!(
+            rally_kept_for_rtl(Firmware::Px4, MR, [0.0, 0.0], home, &behind, 2.0),
+            vec![1]
+        );
+    }
 
     #[test]
     fn a_hull_of_a_square_and_its_inside_points_is_the_square() {

@@ -227,6 +227,7 @@ pub fn check_mission_with(
         frame,
         limits,
         settings.rtl_loiter_radius_m.max(settings.turn_radius_m),
+        aircraft,
     )?;
     for p in &report.problems {
         let label = match span(p.part) {
@@ -282,7 +283,9 @@ fn local_ring(
 /// - every rally point's loiter circle (`loiter_radius_m`, widened by the lateral
 ///   margin) the clearance above the highest ground under it and under the ceiling
 ///   ([`ProblemKind::RallyPointUnsafe`]). A rally altitude relative to home needs the
-///   mission's home.
+///   mission's home;
+/// - a mission that ends in RTL returns home, not to a rally point, by its firmware's
+///   rule ([`rtl_destination_problem`]).
 ///
 /// One problem per fence area or rally point: the first place it fails.
 pub fn fence_rally_problems(
@@ -292,9 +295,12 @@ pub fn fence_rally_problems(
     frame: &LocalFrame,
     limits: &CheckLimits,
     loiter_radius_m: f64,
+    aircraft: &Aircraft,
 ) -> Result<Vec<ProblemSummary>, TerrainError> {
     use super::fence_plan::{circle_polygon, inside, segment_near};
-    let mut out = Vec::new();
+    let mut out: Vec<ProblemSummary> = rtl_destination_problem(m, frame, aircraft)?
+        .into_iter()
+        .collect();
     let geo = |p: [f64; 2]| frame.to_wgs84(p[0], p[1]).ok();
     let margin = limits.lateral_margin_m;
     for (k, poly) in m.fence.polygons.iter().enumerate() {
@@ -399,4 +405,117 @@ pub fn fence_rally_problems(
         }
     }
     Ok(out)
+}
+
+/// Where the return of a mission that ends in RTL begins: the last positional item
+/// before the first NAV_RETURN_TO_LAUNCH (its index and position), or None when the
+/// mission has no RTL or nothing positional before it.
+pub fn rtl_start(m: &Mission) -> Option<(usize, Wgs84)> {
+    let k = m
+        .items
+        .iter()
+        .position(|it| it.command == super::cmd::NAV_RETURN_TO_LAUNCH)?;
+    let (i, it) = m.items[..k]
+        .iter()
+        .enumerate()
+        .rev()
+        .find(|(_, it)| it.is_positional())?;
+    Some((
+        i,
+        Wgs84 {
+            lat_deg: super::model::e7_to_deg(it.lat_e7),
+            lon_deg: super::model::e7_to_deg(it.lon_e7),
+        },
+    ))
+}
+
+/// How far from its last waypoint a vehicle may be when it counts it reached and
+/// starts the RTL: the acceptance radius (the item's, or the aircraft's default), and
+/// on a fixed wing a turn radius of overshoot.
+pub fn rtl_start_slack_m(m: &Mission, item: usize, aircraft: &Aircraft) -> f64 {
+    let given = f64::from(m.items[item].params[1]);
+    let accept = if m.items[item].command == super::cmd::NAV_WAYPOINT && given.is_finite() {
+        given.max(aircraft.acceptance_radius_m)
+    } else {
+        aircraft.acceptance_radius_m
+    };
+    accept
+        + match aircraft.kind {
+            super::aircraft::VehicleKind::FixedWing => aircraft.turn_radius_m,
+            super::aircraft::VehicleKind::Multirotor => 0.0,
+        }
+}
+
+/// A mission that ends in RTL with rally points: whether its firmware, at its default
+/// rally parameters ([`super::fence_plan::rtl_rally_choice`]), would return to one of
+/// them from where the return begins. The check models the return as straight home,
+/// so such a mission is refused rather than passed on a return it does not fly.
+fn rtl_destination_problem(
+    m: &Mission,
+    frame: &LocalFrame,
+    aircraft: &Aircraft,
+) -> Result<Option<ProblemSummary>, TerrainError> {
+    let (Some(home), Some((item, from))) = (m.home, rtl_start(m)) else {
+        return Ok(None);
+    };
+    if m.rally.is_empty() {
+        return Ok(None);
+    }
+    let pts: Vec<crate::mission::fence::FencePoint> = m
+        .rally
+        .iter()
+        .map(|r| crate::mission::fence::FencePoint {
+            lat_e7: r.lat_e7,
+            lon_e7: r.lon_e7,
+        })
+        .collect();
+    let rally = local_ring(frame, &pts)?;
+    let from_m = frame.to_local(from)?;
+    let home_m = frame.to_local(Wgs84 {
+        lat_deg: home.lat_deg(),
+        lon_deg: home.lon_deg(),
+    })?;
+    let (from_m, home_m) = ([from_m.0, from_m.1], [home_m.0, home_m.1]);
+    let slack = rtl_start_slack_m(m, item, aircraft);
+    let Some(k) = super::fence_plan::rtl_rally_choice(
+        m.firmware,
+        aircraft.kind,
+        from_m,
+        home_m,
+        &rally,
+        slack,
+    ) else {
+        return Ok(None);
+    };
+    let d = |p: [f64; 2]| (p[0] - from_m[0]).hypot(p[1] - from_m[1]) / 1000.0;
+    let rule = match m.firmware {
+        super::model::Firmware::Px4 => {
+            "PX4's RTL (RTL_TYPE 0) goes to the closest of home and the rally points".to_string()
+        }
+        super::model::Firmware::ArduPilot => {
+            let (limit_m, incl_home) = super::fence_plan::ardupilot_rally_defaults(aircraft.kind);
+            format!(
+                "ArduPilot's RTL goes to the nearest rally point within RALLY_LIMIT_KM ({:.1} by \
+                    default){}",
+                limit_m / 1000.0,
+                if incl_home {
+                    ", if nearer than home (RALLY_INCL_HOME 1)"
+                } else {
+                    ", even if home is nearer (RALLY_INCL_HOME 0)"
+                }
+            )
+        }
+    };
+    Ok(Some(ProblemSummary {
+        kind: ProblemKind::ReturnsToRallyPoint,
+        message: format!(
+            "the mission ends in RTL after item {item}, {:.2} km from home, but rally point \
+             {k} is {:.2} km from there (within the {slack:.0} m where the item counts as \
+             reached) and {rule}: the return would end at the rally point, over ground the \
+             check did not model",
+            d(home_m),
+            d(rally[k]),
+        ),
+        at: Some(from),
+    }))
 }

@@ -16,8 +16,8 @@ use super::{FILE_ROUNDING_M, MissionError, MissionRequest, Terrain};
 use crate::coords::Wgs84;
 use crate::mission::fence::{FencePoint, FencePolygon, Geofence, RallyPoint};
 use crate::mission::fence_plan::{
-    MAX_FENCE_ITEMS, MAX_RALLY_POINTS, circle_polygon, enclosing_polygon, point_at, polygon,
-    rally_positions,
+    MAX_FENCE_ITEMS, MAX_RALLY_POINTS, ardupilot_rally_defaults, circle_polygon, enclosing_polygon,
+    point_at, polygon, rally_kept_for_rtl, rally_positions,
 };
 use crate::mission::{AltFrame, Mission};
 use crate::terrain::{ElevationGrid, Ground, NoHeight};
@@ -172,7 +172,8 @@ pub(crate) fn plan_fence(
 /// [`MAX_RALLY_POINTS`]. Each is at the altitude (relative to home) that keeps the
 /// clearance above the highest ground under its loiter circle (`loiter_radius_m`)
 /// widened by the lateral margin, plus the file rounding, at the position as the file
-/// holds it (rounded to 1e-7°). Where that is above the
+/// holds it (rounded to 1e-7°), rounded up to the whole metre above home that
+/// ArduPilot stores. Where that is above the
 /// ceiling, the lowest such place within a quarter spacing along the route is taken
 /// instead; where there is none, there is no rally point, and a note says so.
 pub(crate) fn rally_points(
@@ -211,19 +212,25 @@ pub(crate) fn rally_points(
             .ok()?;
         Some((hi + r.clearance_m + FILE_ROUNDING_M, stored))
     };
-    let ceiling = r.ceiling_amsl_m - FILE_ROUNDING_M;
+    // ArduPilot keeps a rally altitude in whole metres (an int16 in `RallyLocation`,
+    // the float of the mission item truncated: `MissionItemProtocol_Rally`), so the
+    // altitude relative to home is rounded up to the metre: what the vehicle stores is
+    // then what was checked, on either firmware.
+    let whole = |amsl: f64| home_amsl_m + (amsl - home_amsl_m).ceil();
+    let ceiling = r.ceiling_amsl_m;
+    let fits = |need: f64| whole(need) <= ceiling;
     let mut out: Vec<RallyPoint> = Vec::new();
     let wanted = rally_positions(route_m, r.rally_spacing_m, MAX_RALLY_POINTS);
     let step_m = t.grid.cell_m().max(50.0);
     for (k, &(p, d)) in wanted.iter().enumerate() {
-        let mut best = stored_need(p).filter(|b| b.0 <= ceiling);
+        let mut best = stored_need(p).filter(|b| fits(b.0));
         if best.is_none() {
             let reach = 0.25 * r.rally_spacing_m.min(total);
             let n = (reach / step_m).ceil() as i64;
             for j in -n..=n {
                 let dd = (d + j as f64 * step_m).clamp(0.0, total);
                 let q = point_at(route_m, &cum, dd);
-                if let Some(c) = stored_need(q).filter(|c| c.0 <= ceiling)
+                if let Some(c) = stored_need(q).filter(|c| fits(c.0))
                     && best.is_none_or(|b| c.0 < b.0)
                 {
                     best = Some(c);
@@ -243,9 +250,9 @@ pub(crate) fn rally_points(
             ));
             continue;
         };
-        // Relative to home, as QGC and Mission Planner write rally altitudes; a
-        // millimetre up so that the float32 in the file is not below what was chosen.
-        let rel = ((amsl - home_amsl_m) * 1000.0).ceil() / 1000.0;
+        // Relative to home, as QGC and Mission Planner write rally altitudes, in whole
+        // metres (exact in the file's float32 too).
+        let rel = (amsl - home_amsl_m).ceil();
         out.push(RallyPoint::new(
             stored.lat_deg(),
             stored.lon_deg(),
@@ -276,4 +283,76 @@ pub(crate) fn route_of(t: &Terrain, m: &Mission) -> Result<Vec<[f64; 2]>, Missio
         .into_iter()
         .map(|(x, y)| [x, y])
         .collect())
+}
+
+/// The rally points (`rally`, as planned) a mission that ends in RTL keeps: those its
+/// firmware's RTL would not choose over home from where the return begins (item
+/// `item` at `from`), see [`rally_kept_for_rtl`].
+pub(crate) fn rally_for_rtl(
+    t: &Terrain,
+    m: &Mission,
+    a: &crate::mission::Aircraft,
+    item: usize,
+    from: Wgs84,
+    rally: &[RallyPoint],
+) -> Result<Vec<RallyPoint>, MissionError> {
+    let Some(home) = m.home else {
+        return Ok(rally.to_vec());
+    };
+    let geo: Vec<Wgs84> = [
+        from,
+        Wgs84 {
+            lat_deg: home.lat_deg(),
+            lon_deg: home.lon_deg(),
+        },
+    ]
+    .into_iter()
+    .chain(rally.iter().map(|p| Wgs84 {
+        lat_deg: p.lat_deg(),
+        lon_deg: p.lon_deg(),
+    }))
+    .collect();
+    let local: Vec<[f64; 2]> = t
+        .frame
+        .to_local_many(&geo)?
+        .into_iter()
+        .map(|(x, y)| [x, y])
+        .collect();
+    let slack = crate::mission::mission_check::rtl_start_slack_m(m, item, a);
+    Ok(
+        rally_kept_for_rtl(m.firmware, a.kind, local[0], local[1], &local[2..], slack)
+            .into_iter()
+            .map(|k| rally[k])
+            .collect(),
+    )
+}
+
+/// What `plan` says when an RTL mission drops rally points, and on which parameters
+/// the kept ones rely.
+pub(crate) fn rtl_rally_note(
+    m: &Mission,
+    a: &crate::mission::Aircraft,
+    dropped: usize,
+    kept: usize,
+) -> String {
+    let rule = match m.firmware {
+        crate::mission::Firmware::Px4 => {
+            "PX4's RTL (RTL_TYPE 0) goes to the closest of home and the rally points, so only \
+                points farther than home from the goal are kept"
+                .to_string()
+        }
+        crate::mission::Firmware::ArduPilot => {
+            let (limit_m, _) = ardupilot_rally_defaults(a.kind);
+            format!(
+                "ArduPilot's RTL goes to the nearest rally point within RALLY_LIMIT_KM; the {kept} \
+                 kept are farther than its default {:.1} km from where the return begins, and a \
+                 larger RALLY_LIMIT_KM would send the return to one",
+                limit_m / 1000.0,
+            )
+        }
+    };
+    format!(
+        "{dropped} rally point(s) left out: the mission ends in RTL, and its return would go to \
+            them instead of home ({rule})"
+    )
 }

@@ -648,19 +648,23 @@ pub fn mission_from_curve(
     mission.fence = fence::plan_fence(t, r, &flown_m)?;
     let loiter_m = ctx.settings.rtl_loiter_radius_m.max(a.turn_radius_m);
     let route = fence::route_of(t, &mission)?;
-    // A mission that ends in RTL gets none: both firmwares' RTL goes to the nearest
-    // rally point (ArduPilot always, PX4 with its default RTL_TYPE 0), so the mission's
-    // own return would stop at one instead of flying the way home the check modelled.
-    mission.rally = if r.end == EndAction::Rtl {
-        check.notes.push(
-            "no rally points: the mission ends in RTL, which would go to the nearest rally \
-             point instead of home"
-                .into(),
-        );
-        Vec::new()
-    } else {
-        fence::rally_points(t, r, home.alt_amsl_m, &route, loiter_m, &mut check.notes)?
-    };
+    let mut rally = fence::rally_points(t, r, home.alt_amsl_m, &route, loiter_m, &mut check.notes)?;
+    // A mission that ends in RTL keeps only the rally points its own return would not
+    // go to: both firmwares' RTL may pick a rally point over home (ArduPilot within
+    // RALLY_LIMIT_KM, PX4 the closest), and the return the check modelled is home.
+    if r.end == EndAction::Rtl
+        && let Some((item, from)) = crate::mission::mission_check::rtl_start(&mission)
+    {
+        let kept = fence::rally_for_rtl(t, &mission, a, item, from, &rally)?;
+        let dropped = rally.len() - kept.len();
+        if dropped > 0 {
+            check
+                .notes
+                .push(fence::rtl_rally_note(&mission, a, dropped, kept.len()));
+        }
+        rally = kept;
+    }
+    mission.rally = rally;
     let reread = formats::plan::read_plan(&formats::plan::write_plan(&mission)?)?;
     let fence_problems = crate::mission::mission_check::fence_rally_problems(
         &reread,
@@ -669,6 +673,7 @@ pub fn mission_from_curve(
         &t.frame,
         &limits,
         loiter_m,
+        a,
     )?;
     check.problems.extend(fence_problems);
     Ok(CheckedMission {
