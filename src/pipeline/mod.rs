@@ -448,6 +448,10 @@ pub fn mission_from_curve(
         };
         MissionError::Waypoints { source: e, at }
     })?;
+    // Lowering the ends and capping by ramps move altitudes only, so each of their
+    // bisections checks the same horizontal path over and over: the ground under it
+    // is read once.
+    let ends_ground = crate::terrain::MemoGround::new(leg_ground);
     // A multirotor's NAV_TAKEOFF climbs straight up to the first waypoint's altitude,
     // and NAV_LAND comes straight down from the last one: where the legs can climb or
     // descend instead (within the clearance and the climb limits), the flight is
@@ -472,13 +476,13 @@ pub fn mission_from_curve(
             AltMode::Amsl => takeoff_amsl,
             AltMode::Agl => a.takeoff_agl_m.max(r.clearance_m),
         };
-        lower_end(&mut wps_local, 0, first_floor, leg_ground, &settings);
+        lower_end(&mut wps_local, 0, first_floor, &ends_ground, &settings);
         let last = wps_local.len() - 1;
         if r.end == EndAction::Land
             && last > 0
             && let Some(f) = land_floor(wps_local[last].x_m, wps_local[last].y_m)
         {
-            lower_end(&mut wps_local, last, f, leg_ground, &settings);
+            lower_end(&mut wps_local, last, f, &ends_ground, &settings);
         }
     } else if mode == AltMode::Amsl {
         // A fixed wing's climb-out (climbout.rs) climbs from the take-off's top to the
@@ -498,7 +502,7 @@ pub fn mission_from_curve(
             true,
             takeoff_amsl,
             climb_deg,
-            leg_ground,
+            &ends_ground,
             &settings,
         );
         // The descent only where the mission ends circling the goal, which the waypoint
@@ -514,7 +518,7 @@ pub fn mission_from_curve(
                 false,
                 goal_floor,
                 descent_deg,
-                leg_ground,
+                &ends_ground,
                 &settings,
             );
         }

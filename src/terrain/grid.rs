@@ -100,6 +100,19 @@ impl Raster {
         let (r0, ty) = axis_cell(v, self.height);
         let c1 = (c0 + 1).min(self.width - 1);
         let r1 = (r0 + 1).min(self.height - 1);
+        // Known ground all round, nearly always: the four weights at once, in the order
+        // and with the result of the loop below (a weight of 0 adds a signed zero). A
+        // NaN anywhere makes the sum NaN, and the loop then decides whether it carries
+        // weight.
+        let (w0, w1) = (self.width * r0, self.width * r1);
+        let h = &self.heights_m;
+        let fast = (1.0 - tx) * (1.0 - ty) * f64::from(h[w0 + c0])
+            + tx * (1.0 - ty) * f64::from(h[w0 + c1])
+            + (1.0 - tx) * ty * f64::from(h[w1 + c0])
+            + tx * ty * f64::from(h[w1 + c1]);
+        if !fast.is_nan() {
+            return Ok(fast);
+        }
         let mut acc = 0.0f64;
         for (c, r, w) in [
             (c0, r0, (1.0 - tx) * (1.0 - ty)),

@@ -100,6 +100,89 @@ impl Ground for ElevationGrid {
     }
 }
 
+/// Another ground, with its answers over polygons remembered. A bisection on
+/// altitudes alone (`waypoints::lower_end`, `cap_by_ramp`) checks the same flown
+/// path, at the same horizontal positions, a dozen times: the ground under it, the
+/// costly part of a check, is then read once. Answers are the inner ground's, so a
+/// check through this one comes to the same verdict.
+pub struct MemoGround<'a> {
+    inner: &'a dyn Ground,
+    polygons: std::sync::Mutex<std::collections::HashMap<Vec<u64>, Result<f64, NoHeight>>>,
+}
+
+impl<'a> MemoGround<'a> {
+    pub fn new(inner: &'a dyn Ground) -> Self {
+        MemoGround {
+            inner,
+            polygons: Default::default(),
+        }
+    }
+
+    fn remembered(
+        &self,
+        key: Vec<u64>,
+        read: impl FnOnce() -> Result<f64, NoHeight>,
+    ) -> Result<f64, NoHeight> {
+        if let Some(r) = self.polygons.lock().ok().and_then(|m| m.get(&key).copied()) {
+            return r;
+        }
+        let r = read();
+        if let Ok(mut m) = self.polygons.lock() {
+            m.insert(key, r);
+        }
+        r
+    }
+}
+
+impl Ground for MemoGround<'_> {
+    fn elevation_m(&self, x_m: f64, y_m: f64) -> Result<f64, NoHeight> {
+        self.inner.elevation_m(x_m, y_m)
+    }
+
+    fn cell_m(&self) -> f64 {
+        self.inner.cell_m()
+    }
+
+    fn lowest_m(&self) -> Option<f64> {
+        self.inner.lowest_m()
+    }
+
+    fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
+        // Keyed by the exact bits: the same positions computed the same way.
+        let key = poly_m.iter().flat_map(|p| [p[0].to_bits(), p[1].to_bits()]);
+        self.remembered(key.collect(), || self.inner.highest_in_m(poly_m))
+    }
+
+    fn highest_beside_m(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        dir: [f64; 2],
+        (behind_m, ahead_m): (f64, f64),
+        margin_m: f64,
+    ) -> Result<f64, NoHeight> {
+        // Tagged apart from any polygon's key by its odd length.
+        let key = [x_m, y_m, dir[0], dir[1], behind_m, ahead_m, margin_m]
+            .iter()
+            .map(|v| v.to_bits())
+            .collect();
+        self.remembered(key, || {
+            self.inner
+                .highest_beside_m(x_m, y_m, dir, (behind_m, ahead_m), margin_m)
+        })
+    }
+
+    fn corridor_max_m(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        dir: [f64; 2],
+        margin_m: f64,
+    ) -> Result<f64, NoHeight> {
+        self.inner.corridor_max_m(x_m, y_m, dir, margin_m)
+    }
+}
+
 /// How far (metres) an interpolated position may stray from OSR's exact one. A
 /// position error moves the height read by at most this times the ground's slope:
 /// a centimetre is far below any DEM's own error and any clearance.
@@ -290,5 +373,50 @@ impl Ground for SourceGround {
             .map(|p| self.lattice.map(p[0], p[1]).ok_or(NoHeight::Outside))
             .collect::<Result<Vec<_>, _>>()?;
         self.raster.max_in_polygon(&poly)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::ElevationGrid;
+    use proptest::prelude::*;
+
+    fn hills() -> ElevationGrid {
+        let n = 40;
+        let h = (0..n * n)
+            .map(|i| {
+                let (c, r) = ((i % n) as f32, (i / n) as f32);
+                if i == 7 * n + 9 {
+                    f32::NAN
+                } else {
+                    100.0 + 50.0 * (0.3 * c).sin() * (0.2 * r).cos()
+                }
+            })
+            .collect();
+        ElevationGrid::new(0.0, 400.0, 10.0, n, n, h)
+    }
+
+    proptest! {
+        /// The memo answers what the ground it remembers answers, the first time and
+        /// again, unknown and outside ground included.
+        #[test]
+        fn the_memo_answers_as_the_ground_does(
+            x in -20.0f64..420.0, y in -20.0f64..420.0, a in 0.0f64..6.3,
+            behind in 0.0f64..40.0, ahead in 0.0f64..40.0, margin in 0.0f64..30.0,
+        ) {
+            let g = hills();
+            let memo = MemoGround::new(&g);
+            let dir = [a.cos(), a.sin()];
+            let poly = [[x, y], [x + 25.0 * dir[0], y + 25.0 * dir[1]], [x + 5.0, y - 12.0]];
+            for _ in 0..2 {
+                prop_assert_eq!(memo.highest_in_m(&poly), g.highest_in_m(&poly));
+                prop_assert_eq!(
+                    memo.highest_beside_m(x, y, dir, (behind, ahead), margin),
+                    g.highest_beside_m(x, y, dir, (behind, ahead), margin)
+                );
+                prop_assert_eq!(memo.elevation_m(x, y), g.elevation_m(x, y));
+            }
+        }
     }
 }

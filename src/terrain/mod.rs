@@ -8,7 +8,7 @@ pub mod ground;
 pub use dem::{BoundsWgs84, Dem, DemInfo};
 pub use frame::LocalFrame;
 pub use grid::{ElevationGrid, NoHeight, Raster};
-pub use ground::{Ground, SourceGround};
+pub use ground::{Ground, MemoGround, SourceGround};
 
 /// Why a DEM could not be used.
 #[derive(Debug, thiserror::Error)]
