@@ -166,8 +166,11 @@ def main():
     print("|---|---|---|---|---|---|---|")
     for loss, t_cmd, code, result, up, rb, t_py, py_result in rows:
         t_ours = (up.get("elapsed_ms", 0) + rb.get("elapsed_ms", 0)) / 1e3
-        if t_py:
-            ratio, py = f"{t_ours / t_py:.3f}", f"{t_py:.2f} s"
+        if code != 0:
+            ratio, py = "-", (f"{t_py:.2f} s ({py_result})" if t_py else
+                              f"> {a.pymavlink_limit:.0f} s ({py_result})")
+        elif t_py:
+            ratio, py = f"{t_ours / t_py:.3f}", f"{t_py:.2f} s ({py_result})"
         else:
             ratio = f"< {t_ours / a.pymavlink_limit:.3f}"
             py = f"> {a.pymavlink_limit:.0f} s ({py_result})"

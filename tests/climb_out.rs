@@ -724,3 +724,75 @@ fn a_fixed_wing_route_climbs_from_the_start_at_half_its_limit_over_a_ridge() {
         "the goal at {alt} m above home"
     );
 }
+
+#[test]
+fn a_fixed_wing_route_climbs_to_a_ridge_on_a_later_leg_instead_of_over_it_from_the_start() {
+    // North 1.5 km from the start, then 20° east of north for 6 km, at 2400 m AMSL,
+    // over the 500 m plain and the 1700 m ridge band 5 km north of the start (as in the
+    // test above). The ridge lies on the second leg, 5 km - 1.5 km = 3.5 km north of the
+    // bend, 3.5 / cos 20° = 3.725 km along it: 62 % of the leg, so the leg is split
+    // there (split_at_crests) and the ramp from the start (half the 12° limit, less the
+    // 0.1° margin: tan 5.95° = 0.10422, from the 650 m clearance over the start) only
+    // has to clear the crest at that point: 150 m over 1700 m, 1850 m, at
+    // 1.5 + 3.725 = 5.225 km along the path, h = 1850 - 650 - 0.10422 x 5225 = 655.5 m.
+    // A waypoint d metres along the path then stands at 650 + 655.5 + 0.10422 d m AMSL,
+    // 805.5 + 0.10422 d above home, plus the metre of the search, the 5 m of slack and
+    // the few metres the check's probe rectangles reach towards the crest: at most
+    // 10 m more. There is a waypoint over the crest, 1850 m AMSL (1350 m above home)
+    // at least; unsplit, the leg over the crest has none, and the goal end carries it
+    // over (the descent to the goal cannot lower it).
+    let t = plain_with_band(|y| (y - (START[1] + 5000.0)).abs() < 1.5 * CELL, 1700.0);
+    let (s20, c20) = 20f64.to_radians().sin_cos();
+    let bend = [START[0], START[1] + 1500.0];
+    let mut curve: Vec<[f64; 3]> = (0..=100)
+        .map(|i| [START[0], START[1] + 15.0 * i as f64, 2400.0])
+        .collect();
+    curve.extend((1..=400).map(|i| {
+        let d = 15.0 * i as f64;
+        [bend[0] + s20 * d, bend[1] + c20 * d, 2400.0]
+    }));
+    let end = *curve.last().unwrap();
+    let mut r = request(&t);
+    r.goal = at(&t, end[0], end[1]);
+    let checked = mission_from_curve(&t, &r, &curve).unwrap();
+    assert!(checked.check.ok(), "{:?}", checked.check.problems);
+    let m = &checked.mission;
+    let local = |it: &mavplan::mission::MissionItem| {
+        let p = t
+            .frame
+            .to_local(Wgs84 {
+                lat_deg: it.lat_e7 as f64 * 1e-7,
+                lon_deg: it.lon_e7 as f64 * 1e-7,
+            })
+            .unwrap();
+        [p.0, p.1]
+    };
+    let waypoints: Vec<([f64; 2], f64)> = m
+        .items
+        .iter()
+        .filter(|it| it.command == cmd::NAV_WAYPOINT)
+        .map(|it| (local(it), f64::from(it.alt_m)))
+        .collect();
+    // The waypoint step cuts the bend, so the waypoints before the crest lie on the
+    // second leg: each at most 805.5 + 0.10422 d (+ 10 m) above home, d its distance
+    // along the path from the start.
+    let before_crest: Vec<&([f64; 2], f64)> = waypoints
+        .iter()
+        .filter(|(p, _)| p[1] > bend[1] && p[1] < START[1] + 4900.0)
+        .collect();
+    assert!(!before_crest.is_empty(), "{waypoints:?}");
+    for (p, alt) in before_crest {
+        let d = 1500.0 + (p[0] - bend[0]).hypot(p[1] - bend[1]);
+        let most = 805.5 + 0.10422 * d + 10.0;
+        assert!(
+            *alt <= most,
+            "{alt} m above home {d:.0} m along, more than {most:.1}: {waypoints:?}"
+        );
+    }
+    assert!(
+        waypoints
+            .iter()
+            .any(|(p, alt)| (p[1] - (START[1] + 5000.0)).abs() < 2.0 * CELL && *alt >= 1350.0),
+        "a waypoint over the crest, 150 m above it: {waypoints:?}"
+    );
+}

@@ -323,6 +323,70 @@ pub fn cap_by_ramp(
     }
 }
 
+/// Split every leg from the `from_leg`-th on, of at least `min_leg_m`, at the highest
+/// ground beside it (within the lateral margin), and the pieces once more the same
+/// way, where both pieces are at least a quarter of the leg: each new waypoint lies on
+/// its leg, at the leg's altitude there, so the path flown and its check are the same.
+/// A ramp ([`cap_by_ramp`]) can then lower the waypoints before a ridge and after it
+/// and hold only the one over its crest high; across one long leg it can lower
+/// nothing, since the leg's ends carry it over.
+pub fn split_at_crests(
+    wps: Vec<PathPoint>,
+    grid: &dyn Ground,
+    margin_m: f64,
+    min_leg_m: f64,
+    from_leg: usize,
+) -> Vec<PathPoint> {
+    // Which legs are the given ones (from `from_leg` on), through both rounds.
+    let mut wps: Vec<(PathPoint, bool)> = wps
+        .into_iter()
+        .enumerate()
+        .map(|(k, p)| (p, k >= from_leg))
+        .collect();
+    for _ in 0..2 {
+        let mut out = Vec::with_capacity(2 * wps.len());
+        for w in wps.windows(2) {
+            let ((a, split), (b, _)) = (w[0], w[1]);
+            out.push(w[0]);
+            let (dx, dy) = (b.x_m - a.x_m, b.y_m - a.y_m);
+            let len = dx.hypot(dy);
+            if !split || len.is_nan() || len < min_leg_m {
+                continue;
+            }
+            let dir = [dx / len, dy / len];
+            let n = (len / (0.5 * grid.cell_m())).ceil().max(1.0) as usize;
+            let mut best: Option<(f64, f64)> = None;
+            for j in 0..=n {
+                let t = j as f64 / n as f64;
+                if !(0.25..=0.75).contains(&t) {
+                    continue;
+                }
+                let (x, y) = (a.x_m + t * dx, a.y_m + t * dy);
+                if let Ok(h) = grid.corridor_max_m(x, y, dir, margin_m)
+                    && best.is_none_or(|b| h > b.1)
+                {
+                    best = Some((t, h));
+                }
+            }
+            if let Some((t, _)) = best {
+                let p = PathPoint {
+                    x_m: a.x_m + t * dx,
+                    y_m: a.y_m + t * dy,
+                    alt_m: a.alt_m + t * (b.alt_m - a.alt_m),
+                };
+                out.push((p, true));
+            }
+        }
+        out.push(*wps.last().expect("a path has points"));
+        wps = out;
+    }
+    wps.into_iter().map(|(p, _)| p).collect()
+}
+
+/// The shortest leg [`split_at_crests`] splits: a kilometre, so that the pieces (a
+/// quarter of it at least) are far longer than the turns at their ends take.
+pub const CREST_SPLIT_MIN_LEG_M: f64 = 1000.0;
+
 /// Height (m) [`cap_by_ramp`] adds to the lowest ramp that passes.
 pub const RAMP_SLACK_M: f64 = 5.0;
 
@@ -489,6 +553,52 @@ mod tests {
 
     fn flat(h: f32) -> ElevationGrid {
         ElevationGrid::new(0.0, 10_000.0, 50.0, 200, 200, vec![h; 200 * 200])
+    }
+
+    #[test]
+    fn legs_split_at_their_crests_on_the_leg_and_at_its_altitude() {
+        // A 10 km square of 50 m cells, a ridge running north-south whose top is the
+        // column of cell centres at x = 3025 m, falling 1 m per metre either side.
+        let h: Vec<f32> = (0..200 * 200)
+            .map(|i| {
+                let x = (i % 200) as f64 * 50.0 + 25.0;
+                (1000.0 - (x - 3025.0).abs()).max(0.0) as f32
+            })
+            .collect();
+        let g = ElevationGrid::new(0.0, 10_000.0, 50.0, 200, 200, h);
+        // A 4 km leg east along y = 5000, climbing from 100 to 500 m, after a first
+        // leg that is not split.
+        let wps = vec![
+            pt(0.0, 4000.0, 100.0),
+            pt(25.0, 5000.0, 100.0),
+            pt(4025.0, 5000.0, 500.0),
+        ];
+        let out = split_at_crests(wps.clone(), &g, 0.0, 1000.0, 1);
+        let xs: Vec<f64> = out.iter().map(|p| p.x_m).collect();
+        // The crest, 3 km along (75 %, the edge of the middle half), then the pieces:
+        // 0..3 km split at the point of its middle half nearest the crest, 2250 m along
+        // (x = 2275); 3..4 km split where its middle half starts, 250 m along
+        // (x = 3275), the highest ground of the descending flank there. Probes are
+        // 25 m apart, so each split is within 25 m of those.
+        let want = [0.0, 25.0, 2275.0, 3025.0, 3275.0, 4025.0];
+        assert_eq!(xs.len(), want.len(), "{xs:?}");
+        for (x, w) in xs.iter().zip(want) {
+            assert!((x - w).abs() <= 25.0, "{xs:?}");
+        }
+        // On the leg, at its altitude there: 100 m plus 0.1 m per metre along.
+        for p in &out[1..] {
+            assert_eq!(p.y_m, 5000.0);
+            assert!(
+                (p.alt_m - (100.0 + 0.1 * (p.x_m - 25.0))).abs() < 1e-9,
+                "{p:?}"
+            );
+        }
+        // A leg under the shortest split is left whole, and so is the first one.
+        assert_eq!(split_at_crests(wps.clone(), &g, 0.0, 5000.0, 1), wps);
+        assert_eq!(
+            split_at_crests(wps[..2].to_vec(), &g, 0.0, 500.0, 1),
+            wps[..2].to_vec()
+        );
     }
 
     fn settings() -> WaypointSettings {

@@ -35,7 +35,8 @@ use crate::mission::flight::{FlightError, FlightSettings, build_flight};
 use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{
-    WaypointError, WaypointSettings, cap_by_ramp, curve_to_waypoints, limits_of, lower_end,
+    CREST_SPLIT_MIN_LEG_M, WaypointError, WaypointSettings, cap_by_ramp, curve_to_waypoints,
+    limits_of, lower_end, split_at_crests,
 };
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
@@ -363,6 +364,36 @@ pub fn mission_from_curve(
     curve_m: &[[f64; 3]],
 ) -> Result<CheckedMission, MissionError> {
     r.validate()?;
+    let legs_after_first = mission_from_curve_with(t, r, curve_m, 1)?;
+    // A fixed wing's route capped by ramps (AMSL altitudes) may also have its first
+    // leg split at its crest: the climb-out then often needs no helix, but sometimes
+    // finds no way onto the piece it is left with, or a longer one. Both are made and
+    // the shorter passing flight kept (the first on a tie).
+    if r.aircraft.kind != VehicleKind::FixedWing || r.frame == AltFrame::Terrain {
+        return Ok(legs_after_first);
+    }
+    let Ok(every_leg) = mission_from_curve_with(t, r, curve_m, 0) else {
+        return Ok(legs_after_first);
+    };
+    let rank = |c: &CheckedMission| (!c.check.ok(), c.check.flown_length_m);
+    Ok(
+        if rank(&every_leg).partial_cmp(&rank(&legs_after_first)) == Some(std::cmp::Ordering::Less)
+        {
+            every_leg
+        } else {
+            legs_after_first
+        },
+    )
+}
+
+/// [`mission_from_curve`] with the legs from `split_from` on split at their crests
+/// (fixed wing, AMSL: see [`split_at_crests`]).
+fn mission_from_curve_with(
+    t: &Terrain,
+    r: &MissionRequest,
+    curve_m: &[[f64; 3]],
+    split_from: usize,
+) -> Result<CheckedMission, MissionError> {
     let clock = Instant::now();
     let (grid, a) = (t.ground(), &r.aircraft);
     let (sx, sy) = t.frame.to_local(r.start)?;
@@ -497,6 +528,13 @@ pub fn mission_from_curve(
         // (In the terrain frame the altitudes follow the ground, and no ramp applies.)
         let (climb_deg, descent_deg) = limits_of(&settings);
         let (climb_deg, descent_deg) = (RAMP_SHARE * climb_deg, RAMP_SHARE * descent_deg);
+        wps_local = split_at_crests(
+            wps_local,
+            &ends_ground,
+            r.lateral_margin_m,
+            CREST_SPLIT_MIN_LEG_M,
+            split_from,
+        );
         cap_by_ramp(
             &mut wps_local,
             true,
