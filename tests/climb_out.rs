@@ -699,17 +699,19 @@ fn a_multirotor_climbs_along_its_first_leg_instead_of_straight_up_to_the_route()
 fn a_fixed_wing_route_climbs_from_the_start_at_half_its_limit_over_a_ridge() {
     // A route straight north for 7.5 km at 2400 m AMSL over the 500 m plain, and a ridge
     // band 5 km out, 1700 m high (two cells, the ground rising from 500 m at the cell
-    // centre 4955 m out to 1700 m at 4985 m). The route is capped by a climb at half
-    // the 12° limit (less the 0.1° margin: 5.95°, tan 0.10422) from the clearance over
-    // the start (650 m), raised as little as its check allows, plus 5 m
-    // (RAMP_SLACK_M): the leg from 650 + h at the start to 650 + h + 0.10422 x 7500
-    // at the goal is 150 m above the crest's first centre when
-    // 650 + h + 0.10422 x 4985 = 1850, h = 680.5 m (682.0 m for the probe before it,
-    // whose rectangle reaches the crest), so the start stands at 1335.5 to 1339 m.
-    // Then the descent to the goal at half the limit lowers the goal to where that leg
-    // just clears the crest again: start + (1850 - start) x 7500 / 4985 (or / 4970),
-    // 2107.8 to 2111.9 m, plus the metre of the search and the 5 m: 1612 to 1619 m
-    // above home, not the 1900 m of the route as given.
+    // centre 4955 m out to 1700 m at 4985 m). The one leg is split at the crest, 4985 m
+    // out (split_at_crests; its first-leg variant is the shorter flight here), and the
+    // route is capped by a climb at half the 12° limit (less the 0.1° margin: 5.95°,
+    // tan 0.10422) from the clearance over the start (650 m), raised as little as its
+    // check allows, plus 5 m (RAMP_SLACK_M): 150 m over the crest's first centre when
+    // 650 + h + 0.10422 x 4985 = 1850, h = 680.5 m. Then the descent to the goal at half
+    // the limit, from the clearance over the goal (650 m), is raised until the crest
+    // waypoint keeps its 1850 m: 650 + h + 0.10422 x (7500 - 4985) = 1850, h = 937.9 m,
+    // so the goal stands at 1587.9 m AMSL, 1087.9 m above home, plus the 5 m, the metre
+    // of the search and the few metres the probe rectangles after the crest reach
+    // back onto it: 1092.9 to 1101 m above home (unsplit, the leg from the start carries
+    // the route over the crest and the goal has to stay at 1612 m or more; the route as
+    // given is at 1900 m).
     let t = plain_with_band(|y| (y - (START[1] + 5000.0)).abs() < 1.5 * CELL, 1700.0);
     let mut r = request(&t);
     r.goal = at(&t, START[0], START[1] + 7500.0);
@@ -720,7 +722,7 @@ fn a_fixed_wing_route_climbs_from_the_start_at_half_its_limit_over_a_ridge() {
     assert_eq!(goal.command, cmd::NAV_LOITER_UNLIM);
     let alt = f64::from(goal.alt_m);
     assert!(
-        (1612.0..=1619.0).contains(&alt),
+        (1092.9..=1101.0).contains(&alt),
         "the goal at {alt} m above home"
     );
 }

@@ -336,17 +336,18 @@ pub fn split_at_crests(
     margin_m: f64,
     min_leg_m: f64,
     from_leg: usize,
-) -> Vec<PathPoint> {
-    // Which legs are the given ones (from `from_leg` on), through both rounds.
-    let mut wps: Vec<(PathPoint, bool)> = wps
+) -> (Vec<PathPoint>, Vec<bool>) {
+    // Per point: whether the leg from it is split (from `from_leg` on, and every
+    // piece of a split leg), and whether it is new.
+    let mut wps: Vec<(PathPoint, bool, bool)> = wps
         .into_iter()
         .enumerate()
-        .map(|(k, p)| (p, k >= from_leg))
+        .map(|(k, p)| (p, k >= from_leg, false))
         .collect();
     for _ in 0..2 {
         let mut out = Vec::with_capacity(2 * wps.len());
         for w in wps.windows(2) {
-            let ((a, split), (b, _)) = (w[0], w[1]);
+            let ((a, split, _), (b, _, _)) = (w[0], w[1]);
             out.push(w[0]);
             let (dx, dy) = (b.x_m - a.x_m, b.y_m - a.y_m);
             let len = dx.hypot(dy);
@@ -374,13 +375,39 @@ pub fn split_at_crests(
                     y_m: a.y_m + t * dy,
                     alt_m: a.alt_m + t * (b.alt_m - a.alt_m),
                 };
-                out.push((p, true));
+                out.push((p, true, true));
             }
         }
         out.push(*wps.last().expect("a path has points"));
         wps = out;
     }
-    wps.into_iter().map(|(p, _)| p).collect()
+    wps.into_iter().map(|(p, _, new)| (p, new)).unzip()
+}
+
+/// Remove the waypoints [`split_at_crests`] added (`added`) that the ramps left on the
+/// straight line between their neighbours (within a centimetre, and not above it):
+/// they lowered nothing, and without them the path is the same line, as high or
+/// higher by less than the centimetre the waypoints are chosen inside the limits by.
+pub fn drop_unlowered(wps: Vec<PathPoint>, added: &[bool]) -> Vec<PathPoint> {
+    let mut out: Vec<PathPoint> = Vec::with_capacity(wps.len());
+    for (k, p) in wps.iter().enumerate() {
+        let keep = match (out.last(), wps.get(k + 1)) {
+            (Some(a), Some(b)) if added[k] => {
+                let (dx, dy) = (b.x_m - a.x_m, b.y_m - a.y_m);
+                let len2 = dx * dx + dy * dy;
+                let t = ((p.x_m - a.x_m) * dx + (p.y_m - a.y_m) * dy) / len2;
+                let off = (p.x_m - a.x_m - t * dx).hypot(p.y_m - a.y_m - t * dy);
+                let line_alt = a.alt_m + t * (b.alt_m - a.alt_m);
+                let on_line = len2 > 0.0 && (0.0..=1.0).contains(&t) && off < 1e-3;
+                !(on_line && p.alt_m <= line_alt + 1e-9 && line_alt - p.alt_m < 0.01)
+            }
+            _ => true,
+        };
+        if keep {
+            out.push(*p);
+        }
+    }
+    out
 }
 
 /// The shortest leg [`split_at_crests`] splits: a kilometre, so that the pieces (a
@@ -573,7 +600,8 @@ mod tests {
             pt(25.0, 5000.0, 100.0),
             pt(4025.0, 5000.0, 500.0),
         ];
-        let out = split_at_crests(wps.clone(), &g, 0.0, 1000.0, 1);
+        let (out, added) = split_at_crests(wps.clone(), &g, 0.0, 1000.0, 1);
+        assert_eq!(added, [false, false, true, true, true, false]);
         let xs: Vec<f64> = out.iter().map(|p| p.x_m).collect();
         // The crest, 3 km along (75 %, the edge of the middle half), then the pieces:
         // 0..3 km split at the point of its middle half nearest the crest, 2250 m along
@@ -594,10 +622,25 @@ mod tests {
             );
         }
         // A leg under the shortest split is left whole, and so is the first one.
-        assert_eq!(split_at_crests(wps.clone(), &g, 0.0, 5000.0, 1), wps);
+        assert_eq!(split_at_crests(wps.clone(), &g, 0.0, 5000.0, 1).0, wps);
         assert_eq!(
-            split_at_crests(wps[..2].to_vec(), &g, 0.0, 500.0, 1),
+            split_at_crests(wps[..2].to_vec(), &g, 0.0, 500.0, 1).0,
             wps[..2].to_vec()
+        );
+        // Left on the line by the ramps, the added waypoints go again; lowered, one
+        // stays (and the others beside it, no longer on a line through it, too).
+        assert_eq!(drop_unlowered(out.clone(), &added), wps);
+        let mut lowered = out.clone();
+        lowered[3].alt_m -= 50.0;
+        assert_eq!(drop_unlowered(lowered.clone(), &added), lowered);
+        // Lowered at the piece before the crest instead (2275 m, by 50 m), the crest
+        // point stays above the line from it to the next: kept; the piece after the
+        // crest, on the line from the crest to the goal, goes.
+        let mut before = out.clone();
+        before[2].alt_m -= 50.0;
+        assert_eq!(
+            drop_unlowered(before.clone(), &added),
+            vec![before[0], before[1], before[2], before[3], before[5]]
         );
     }
 

@@ -36,7 +36,7 @@ use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{
     CREST_SPLIT_MIN_LEG_M, WaypointError, WaypointSettings, cap_by_ramp, curve_to_waypoints,
-    limits_of, lower_end, split_at_crests,
+    drop_unlowered, limits_of, lower_end, split_at_crests,
 };
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
@@ -528,13 +528,14 @@ fn mission_from_curve_with(
         // (In the terrain frame the altitudes follow the ground, and no ramp applies.)
         let (climb_deg, descent_deg) = limits_of(&settings);
         let (climb_deg, descent_deg) = (RAMP_SHARE * climb_deg, RAMP_SHARE * descent_deg);
-        wps_local = split_at_crests(
+        let (split, added) = split_at_crests(
             wps_local,
             &ends_ground,
             r.lateral_margin_m,
             CREST_SPLIT_MIN_LEG_M,
             split_from,
         );
+        wps_local = split;
         cap_by_ramp(
             &mut wps_local,
             true,
@@ -560,6 +561,7 @@ fn mission_from_curve_with(
                 &settings,
             );
         }
+        wps_local = drop_unlowered(wps_local, &added);
     }
     let xy: Vec<(f64, f64)> = wps_local.iter().map(|p| (p.x_m, p.y_m)).collect();
     let mut geo_wps = Vec::with_capacity(wps_local.len());
