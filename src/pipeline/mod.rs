@@ -48,9 +48,12 @@ use crate::terrain::{
 /// than writing and reading back a mission file can move an altitude.
 const FILE_ROUNDING_M: f64 = 0.01;
 
-/// The share of a fixed wing's climb and descent limits its route is capped by near
-/// the start and the goal (see `mission_from_curve`).
-const RAMP_SHARE: f64 = 0.5;
+/// The shares of a fixed wing's climb and descent limits its route is capped by near
+/// the start and the goal, one variant each (see `mission_from_curve`): half, which
+/// leaves room for the turn arcs that climb steeper than their legs, and 0.8, which
+/// reaches a crest that needs a steep climb from the start without a helix (the check
+/// holds every leg and arc to the limit, and the ramp is raised until it passes).
+const RAMP_SHARES: [f64; 2] = [0.5, 0.8];
 
 /// A DEM opened once: its heights in a local metric grid (what the planner works
 /// on), the frame that maps that grid to WGS84, and the ground missions are checked
@@ -364,35 +367,61 @@ pub fn mission_from_curve(
     curve_m: &[[f64; 3]],
 ) -> Result<CheckedMission, MissionError> {
     r.validate()?;
-    let legs_after_first = mission_from_curve_with(t, r, curve_m, 1)?;
-    // A fixed wing's route capped by ramps (AMSL altitudes) may also have its first
-    // leg split at its crest: the climb-out then often needs no helix, but sometimes
-    // finds no way onto the piece it is left with, or a longer one. Both are made and
-    // the shorter passing flight kept (the first on a tie).
+    // A fixed wing's route capped by ramps (AMSL altitudes) is made in variants: the
+    // first leg split at its crest or not (the climb-out then often needs no helix,
+    // but sometimes finds no way onto the piece it is left with, or a longer one), at
+    // the first of RAMP_SHARES; and where the best of those still climbs out in a
+    // helix, at the steeper shares too. Each goes through the climb-out and the check,
+    // and the shortest passing flight is kept (the first made on a tie). (One after
+    // another: the terrain's coordinate transform, a GDAL handle, is not shared
+    // between threads.)
     if r.aircraft.kind != VehicleKind::FixedWing || r.frame == AltFrame::Terrain {
-        return Ok(legs_after_first);
+        return mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0]);
     }
-    let Ok(every_leg) = mission_from_curve_with(t, r, curve_m, 0) else {
-        return Ok(legs_after_first);
-    };
     let rank = |c: &CheckedMission| (!c.check.ok(), c.check.flown_length_m);
-    Ok(
-        if rank(&every_leg).partial_cmp(&rank(&legs_after_first)) == Some(std::cmp::Ordering::Less)
-        {
-            every_leg
-        } else {
-            legs_after_first
-        },
-    )
+    let helix = |c: &CheckedMission| {
+        c.mission
+            .items
+            .iter()
+            .any(|it| it.command == crate::mission::cmd::NAV_LOITER_TO_ALT)
+    };
+    let mut best: Option<CheckedMission> = None;
+    let mut first_err = None;
+    for (k, &share) in RAMP_SHARES.iter().enumerate() {
+        if k > 0 && best.as_ref().is_some_and(|b| b.check.ok() && !helix(b)) {
+            break;
+        }
+        for split_from in [1, 0] {
+            match mission_from_curve_with(t, r, curve_m, split_from, share) {
+                Ok(c) => {
+                    if best.as_ref().is_none_or(|b| {
+                        rank(&c).partial_cmp(&rank(b)) == Some(std::cmp::Ordering::Less)
+                    }) {
+                        best = Some(c);
+                    }
+                }
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
+        }
+    }
+    match (best, first_err) {
+        (Some(b), _) => Ok(b),
+        (None, Some(e)) => Err(e),
+        (None, None) => unreachable!("at least two variants were made"),
+    }
 }
 
 /// [`mission_from_curve`] with the legs from `split_from` on split at their crests
-/// (fixed wing, AMSL: see [`split_at_crests`]).
+/// (fixed wing, AMSL: see [`split_at_crests`]) and the ramps at `ramp_share` of the
+/// climb and descent limits.
 fn mission_from_curve_with(
     t: &Terrain,
     r: &MissionRequest,
     curve_m: &[[f64; 3]],
     split_from: usize,
+    ramp_share: f64,
 ) -> Result<CheckedMission, MissionError> {
     let clock = Instant::now();
     let (grid, a) = (t.ground(), &r.aircraft);
@@ -518,16 +547,17 @@ fn mission_from_curve_with(
     } else if mode == AltMode::Amsl {
         // A fixed wing's climb-out (climbout.rs) climbs from the take-off's top to the
         // route's second waypoint, at its limit, in a helix where it must: the higher
-        // that waypoint, the longer the helix. So the route is capped by a climb at half
-        // the limit from the clearance over the start (the first waypoint stands for
-        // the take-off: it is not flown, and the leg from it is held to the climb limit
-        // as the climb-out is), and by a descent at half the limit to the clearance
-        // over the goal, each raised as little as the route's check allows (plus
-        // RAMP_SLACK_M). Half, because a turn arc is shorter than the corner it cuts and
-        // climbs steeper than its legs (an 82° turn by a fifth, a 120° one by half).
-        // (In the terrain frame the altitudes follow the ground, and no ramp applies.)
+        // that waypoint, the longer the helix. So the route is capped by a climb at
+        // `ramp_share` of the limit from the clearance over the start (the first
+        // waypoint stands for the take-off: it is not flown, and the leg from it is held
+        // to the climb limit as the climb-out is), and by a descent at that share to the
+        // clearance over the goal, each raised as little as the route's check allows
+        // (plus RAMP_SLACK_M). A share, because a turn arc is shorter than the corner it
+        // cuts and climbs steeper than its legs (an 82° turn by a fifth, a 120° one by
+        // half): RAMP_SHARES has the variants. (In the terrain frame the altitudes
+        // follow the ground, and no ramp applies.)
         let (climb_deg, descent_deg) = limits_of(&settings);
-        let (climb_deg, descent_deg) = (RAMP_SHARE * climb_deg, RAMP_SHARE * descent_deg);
+        let (climb_deg, descent_deg) = (ramp_share * climb_deg, ramp_share * descent_deg);
         let (split, added) = split_at_crests(
             wps_local,
             &ends_ground,
