@@ -798,3 +798,55 @@ fn a_fixed_wing_route_climbs_to_a_ridge_on_a_later_leg_instead_of_over_it_from_t
         "a waypoint over the crest, 150 m above it: {waypoints:?}"
     );
 }
+
+#[test]
+fn a_crest_that_needs_a_steep_climb_from_the_start_is_reached_without_a_helix() {
+    // North 3 km from the start, then east 4 km, at 2400 m AMSL over the 500 m plain,
+    // and a north-south ridge band 1450 m high crossing the east leg 3 km after the
+    // bend, 6 km along the path. Keeping 150 m over it, 1600 m, from the clearance over
+    // the start (650 m): the ramp at half the 12° limit (less the 0.1° margin: 5.95°,
+    // tan 0.10422) must be raised by 1600 - 650 - 0.10422 x 6000 = 325 m, and holds the
+    // bend (3 km along) at 650 + 325 + 313 = 1288 m; the ramp at 0.8 of the limit
+    // (9.52°, tan 0.1677) clears the crest unraised (650 + 1006 = 1656 m) and holds the
+    // bend at 650 + 503 = 1153 m. The climb-out climbs at 12° (tan 0.2126) from the
+    // take-off's top, 60 m over the start (560 m): 1198 m after the 3 km to the bend.
+    // So at half the limit it has to circle up the last 90 m, and at 0.8 it need not.
+    let ridge_x = START[0] + 3000.0;
+    let mut h = vec![500f32; N * N];
+    for r in 0..N {
+        for c in 0..N {
+            let x = X0 + (c as f64 + 0.5) * CELL;
+            if (x - ridge_x).abs() < 1.5 * CELL {
+                h[r * N + c] = 1450.0;
+            }
+        }
+    }
+    let t = terrain_of(h);
+    let bend = [START[0], START[1] + 3000.0];
+    let mut curve: Vec<[f64; 3]> = (0..=200)
+        .map(|i| [START[0], START[1] + 15.0 * i as f64, 2400.0])
+        .collect();
+    curve.extend((1..=266).map(|i| [bend[0] + 15.0 * i as f64, bend[1], 2400.0]));
+    let end = *curve.last().unwrap();
+    let mut r = request(&t);
+    r.goal = at(&t, end[0], end[1]);
+    let checked = mission_from_curve(&t, &r, &curve).unwrap();
+    assert!(checked.check.ok(), "{:?}", checked.check.problems);
+    // No loiter-to-altitude climbs (one may turn the climb-out onto the route at the
+    // altitude it has reached).
+    let pos: Vec<_> = checked
+        .mission
+        .items
+        .iter()
+        .filter(|it| it.is_positional())
+        .collect();
+    for w in pos.windows(2) {
+        assert!(
+            w[1].command != cmd::NAV_LOITER_TO_ALT || w[1].alt_m <= w[0].alt_m + 1.0,
+            "a helix climbing from {} to {} m: {:#?}",
+            w[0].alt_m,
+            w[1].alt_m,
+            checked.mission.items
+        );
+    }
+}

@@ -379,11 +379,20 @@ pub fn mission_from_curve(
         return mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0]);
     }
     let rank = |c: &CheckedMission| (!c.check.ok(), c.check.flown_length_m);
+    // A loiter-to-altitude that climbs (a climb-out's helix; one that only turns onto
+    // the route is flown at the altitude already reached).
     let helix = |c: &CheckedMission| {
-        c.mission
+        let pos: Vec<_> = c
+            .mission
             .items
             .iter()
-            .any(|it| it.command == crate::mission::cmd::NAV_LOITER_TO_ALT)
+            .filter(|i| i.is_positional())
+            .collect();
+        pos.windows(2).any(|w| {
+            w[1].command == crate::mission::cmd::NAV_LOITER_TO_ALT
+                && w[1].frame == w[0].frame
+                && w[1].alt_m > w[0].alt_m + 1.0
+        })
     };
     let mut best: Option<CheckedMission> = None;
     let mut first_err = None;
