@@ -376,7 +376,7 @@ pub fn mission_from_curve(
     // another: the terrain's coordinate transform, a GDAL handle, is not shared
     // between threads.)
     if r.aircraft.kind != VehicleKind::FixedWing || r.frame == AltFrame::Terrain {
-        return mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0]);
+        return mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0], &Default::default());
     }
     let rank = |c: &CheckedMission| (!c.check.ok(), c.check.flown_length_m);
     // A loiter-to-altitude that climbs (a climb-out's helix; one that only turns onto
@@ -396,12 +396,13 @@ pub fn mission_from_curve(
     };
     let mut best: Option<CheckedMission> = None;
     let mut first_err = None;
+    let walked = std::cell::OnceCell::new();
     for (k, &share) in RAMP_SHARES.iter().enumerate() {
         if k > 0 && best.as_ref().is_some_and(|b| b.check.ok() && !helix(b)) {
             break;
         }
         for split_from in [1, 0] {
-            match mission_from_curve_with(t, r, curve_m, split_from, share) {
+            match mission_from_curve_with(t, r, curve_m, split_from, share, &walked) {
                 Ok(c) => {
                     if best.as_ref().is_none_or(|b| {
                         rank(&c).partial_cmp(&rank(b)) == Some(std::cmp::Ordering::Less)
@@ -424,13 +425,15 @@ pub fn mission_from_curve(
 
 /// [`mission_from_curve`] with the legs from `split_from` on split at their crests
 /// (fixed wing, AMSL: see [`split_at_crests`]) and the ramps at `ramp_share` of the
-/// climb and descent limits.
+/// climb and descent limits; the waypoints through the curve are taken from `walked`,
+/// or made and kept there.
 fn mission_from_curve_with(
     t: &Terrain,
     r: &MissionRequest,
     curve_m: &[[f64; 3]],
     split_from: usize,
     ramp_share: f64,
+    walked: &std::cell::OnceCell<Vec<PathPoint>>,
 ) -> Result<CheckedMission, MissionError> {
     let clock = Instant::now();
     let (grid, a) = (t.ground(), &r.aircraft);
@@ -510,13 +513,20 @@ fn mission_from_curve_with(
         high_m: fence::no_fly_height_m(r),
     };
     let leg_ground: &dyn Ground = if zones.is_empty() { grid } else { &walled };
-    let mut wps_local = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
-        let at = match &e {
-            WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
-            WaypointError::TooShort => None,
-        };
-        MissionError::Waypoints { source: e, at }
-    })?;
+    // The waypoints through the curve are the same for every variant: made once.
+    let mut wps_local = match walked.get() {
+        Some(w) => w.clone(),
+        None => {
+            let w = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
+                let at = match &e {
+                    WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
+                    WaypointError::TooShort => None,
+                };
+                MissionError::Waypoints { source: e, at }
+            })?;
+            walked.get_or_init(|| w).clone()
+        }
+    };
     // Lowering the ends and capping by ramps move altitudes only, so each of their
     // bisections checks the same horizontal path over and over: the ground under it
     // is read once.
