@@ -97,17 +97,13 @@ fn plan_and_check(spec: &Path) {
         assert_eq!(code, 0, "{name}: check {file}: {stdout}\n{stderr}");
         assert!(stdout.contains("PASS"), "{stdout}");
     }
-    // PX4 has no terrain frame (it refuses the upload), so such a mission goes to
-    // ArduPilot only.
+    // PX4 has no terrain frame (it refuses such a mission), so a terrain-frame
+    // mission's fence and rally points go to PX4 without it (`--only`).
     let frame = t
         .get("frame")
         .and_then(|f| f.as_str())
         .unwrap_or("relative");
-    let firmwares: &[&str] = if frame == "terrain" {
-        &["ardupilot"]
-    } else {
-        &["px4", "ardupilot"]
-    };
+    let firmwares: &[(&str, bool)] = &[("px4", frame != "terrain"), ("ardupilot", true)];
     round_trip_fence_and_rally(
         name,
         &out.path().join(format!("{name}.plan")),
@@ -177,29 +173,43 @@ fn fence_and_rally(plan: &Path) -> (Vec<(bool, Vec<(f64, f64)>)>, Vec<(f64, f64,
 /// to a simulated vehicle of each firmware given, download it again, and find the
 /// same fence and rally points: positions to the 1e-7° MAVLink carries, altitudes
 /// exactly (ArduPilot keeps whole metres, and the plan writes whole metres).
-fn round_trip_fence_and_rally(name: &str, plan: &Path, dir: &Path, firmwares: &[&str]) {
+fn round_trip_fence_and_rally(name: &str, plan: &Path, dir: &Path, firmwares: &[(&str, bool)]) {
     let (polys, rally) = fence_and_rally(plan);
     assert!(
         polys.iter().any(|p| p.0 && p.1.len() >= 3),
         "{name}: an inclusion fence"
     );
     assert!(!rally.is_empty(), "{name}: rally points");
-    for &firmware in firmwares {
+    for &(firmware, with_mission) in firmwares {
         let sim = common::sim(firmware);
-        let (code, stdout, stderr) =
-            run(mavplan()
-                .arg("upload")
+        let upload = |only: Option<&str>| {
+            let mut c = mavplan();
+            c.arg("upload")
                 .arg(plan)
-                .args(["--link", &sim.address, "--json"]));
-        assert_eq!(code, 0, "{name} to {firmware}: {stdout}\n{stderr}");
-        let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-        let lists: Vec<&str> = j["lists"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|l| l["list"].as_str().unwrap())
-            .collect();
-        assert_eq!(lists, ["mission", "fence", "rally"], "{name} to {firmware}");
+                .args(["--link", &sim.address, "--json"]);
+            if let Some(list) = only {
+                c.args(["--only", list]);
+            }
+            let (code, stdout, stderr) = run(&mut c);
+            assert_eq!(code, 0, "{name} to {firmware}: {stdout}\n{stderr}");
+            let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+            j["lists"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|l| l["list"].as_str().unwrap().to_string())
+                .collect::<Vec<String>>()
+        };
+        if with_mission {
+            assert_eq!(
+                upload(None),
+                ["mission", "fence", "rally"],
+                "{name} to {firmware}"
+            );
+        } else {
+            assert_eq!(upload(Some("fence")), ["fence"], "{name} to {firmware}");
+            assert_eq!(upload(Some("rally")), ["rally"], "{name} to {firmware}");
+        }
         let back = dir.join(format!("{name}.{firmware}.back.plan"));
         let (code, stdout, stderr) = run(mavplan()
             .args(["download", "--link", &sim.address, "--out"])
