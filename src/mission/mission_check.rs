@@ -285,7 +285,7 @@ fn local_ring(
 ///   ([`ProblemKind::RallyPointUnsafe`]). A rally altitude relative to home needs the
 ///   mission's home;
 /// - a mission that ends in RTL returns home, not to a rally point, by its firmware's
-///   rule ([`rtl_destination_problem`]).
+///   rule (`rtl_destination_problem`).
 ///
 /// One problem per fence area or rally point: the first place it fails.
 pub fn fence_rally_problems(
