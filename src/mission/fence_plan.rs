@@ -289,6 +289,28 @@ pub fn rtl_rally_choice(
     }
 }
 
+/// [`rtl_rally_choice`]'s rule for `firmware`, in words.
+pub fn rtl_rule(firmware: Firmware, kind: VehicleKind) -> String {
+    match firmware {
+        Firmware::Px4 => {
+            "PX4's RTL (RTL_TYPE 0) goes to the closest of home and the rally points".to_string()
+        }
+        Firmware::ArduPilot => {
+            let (limit_m, incl_home) = ardupilot_rally_defaults(kind);
+            format!(
+                "ArduPilot's RTL goes to the nearest rally point within RALLY_LIMIT_KM ({:.1} by \
+                 default){}",
+                limit_m / 1000.0,
+                if incl_home {
+                    ", if nearer than home (RALLY_INCL_HOME 1)"
+                } else {
+                    ", even if home is nearer (RALLY_INCL_HOME 0)"
+                }
+            )
+        }
+    }
+}
+
 /// The rally points a mission that ends in RTL can carry without its own return
 /// going anywhere but home: indices into `rally_m` of those kept, the nearest dropped
 /// while the firmware's rule ([`rtl_rally_choice`]) would pick it. On PX4 that leaves

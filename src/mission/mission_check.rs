@@ -407,32 +407,73 @@ pub fn fence_rally_problems(
     Ok(out)
 }
 
-/// Where the return of a mission that ends in RTL begins: the last positional item
-/// before the first NAV_RETURN_TO_LAUNCH (its index and position), or None when the
-/// mission has no RTL or nothing positional before it.
-pub fn rtl_start(m: &Mission) -> Option<(usize, Wgs84)> {
-    let k = m
+/// What the closing RTL of a mission chooses between, in local metres: where it
+/// begins (after the last positional item before the first NAV_RETURN_TO_LAUNCH,
+/// `item`, at `from`, within `slack_m` of it), home, and the rally points.
+pub struct RtlChoice {
+    pub item: usize,
+    pub from: Wgs84,
+    pub from_m: [f64; 2],
+    pub home_m: [f64; 2],
+    pub rally_m: Vec<[f64; 2]>,
+    pub slack_m: f64,
+}
+
+/// The [`RtlChoice`] of a mission with a home and an RTL after a positional item.
+pub fn rtl_choice(
+    m: &Mission,
+    frame: &LocalFrame,
+    aircraft: &Aircraft,
+) -> Result<Option<RtlChoice>, TerrainError> {
+    let Some(home) = m.home else {
+        return Ok(None);
+    };
+    let Some(k) = m
         .items
         .iter()
-        .position(|it| it.command == super::cmd::NAV_RETURN_TO_LAUNCH)?;
-    let (i, it) = m.items[..k]
+        .position(|it| it.command == super::cmd::NAV_RETURN_TO_LAUNCH)
+    else {
+        return Ok(None);
+    };
+    let Some((item, it)) = m.items[..k]
         .iter()
         .enumerate()
         .rev()
-        .find(|(_, it)| it.is_positional())?;
-    Some((
-        i,
-        Wgs84 {
-            lat_deg: super::model::e7_to_deg(it.lat_e7),
-            lon_deg: super::model::e7_to_deg(it.lon_e7),
-        },
-    ))
+        .find(|(_, it)| it.is_positional())
+    else {
+        return Ok(None);
+    };
+    let from = Wgs84 {
+        lat_deg: super::model::e7_to_deg(it.lat_e7),
+        lon_deg: super::model::e7_to_deg(it.lon_e7),
+    };
+    let home = Wgs84 {
+        lat_deg: home.lat_deg(),
+        lon_deg: home.lon_deg(),
+    };
+    let rally: Vec<crate::mission::fence::FencePoint> = m
+        .rally
+        .iter()
+        .map(|r| crate::mission::fence::FencePoint {
+            lat_e7: r.lat_e7,
+            lon_e7: r.lon_e7,
+        })
+        .collect();
+    let ends = frame.to_local_many(&[from, home])?;
+    Ok(Some(RtlChoice {
+        item,
+        from,
+        from_m: [ends[0].0, ends[0].1],
+        home_m: [ends[1].0, ends[1].1],
+        rally_m: local_ring(frame, &rally)?,
+        slack_m: rtl_start_slack_m(m, item, aircraft),
+    }))
 }
 
 /// How far from its last waypoint a vehicle may be when it counts it reached and
 /// starts the RTL: the acceptance radius (the item's, or the aircraft's default), and
 /// on a fixed wing a turn radius of overshoot.
-pub fn rtl_start_slack_m(m: &Mission, item: usize, aircraft: &Aircraft) -> f64 {
+fn rtl_start_slack_m(m: &Mission, item: usize, aircraft: &Aircraft) -> f64 {
     let given = f64::from(m.items[item].params[1]);
     let accept = if m.items[item].command == super::cmd::NAV_WAYPOINT && given.is_finite() {
         given.max(aircraft.acceptance_radius_m)
@@ -455,67 +496,36 @@ fn rtl_destination_problem(
     frame: &LocalFrame,
     aircraft: &Aircraft,
 ) -> Result<Option<ProblemSummary>, TerrainError> {
-    let (Some(home), Some((item, from))) = (m.home, rtl_start(m)) else {
-        return Ok(None);
-    };
     if m.rally.is_empty() {
         return Ok(None);
     }
-    let pts: Vec<crate::mission::fence::FencePoint> = m
-        .rally
-        .iter()
-        .map(|r| crate::mission::fence::FencePoint {
-            lat_e7: r.lat_e7,
-            lon_e7: r.lon_e7,
-        })
-        .collect();
-    let rally = local_ring(frame, &pts)?;
-    let from_m = frame.to_local(from)?;
-    let home_m = frame.to_local(Wgs84 {
-        lat_deg: home.lat_deg(),
-        lon_deg: home.lon_deg(),
-    })?;
-    let (from_m, home_m) = ([from_m.0, from_m.1], [home_m.0, home_m.1]);
-    let slack = rtl_start_slack_m(m, item, aircraft);
+    let Some(c) = rtl_choice(m, frame, aircraft)? else {
+        return Ok(None);
+    };
     let Some(k) = super::fence_plan::rtl_rally_choice(
         m.firmware,
         aircraft.kind,
-        from_m,
-        home_m,
-        &rally,
-        slack,
+        c.from_m,
+        c.home_m,
+        &c.rally_m,
+        c.slack_m,
     ) else {
         return Ok(None);
     };
-    let d = |p: [f64; 2]| (p[0] - from_m[0]).hypot(p[1] - from_m[1]) / 1000.0;
-    let rule = match m.firmware {
-        super::model::Firmware::Px4 => {
-            "PX4's RTL (RTL_TYPE 0) goes to the closest of home and the rally points".to_string()
-        }
-        super::model::Firmware::ArduPilot => {
-            let (limit_m, incl_home) = super::fence_plan::ardupilot_rally_defaults(aircraft.kind);
-            format!(
-                "ArduPilot's RTL goes to the nearest rally point within RALLY_LIMIT_KM ({:.1} by \
-                    default){}",
-                limit_m / 1000.0,
-                if incl_home {
-                    ", if nearer than home (RALLY_INCL_HOME 1)"
-                } else {
-                    ", even if home is nearer (RALLY_INCL_HOME 0)"
-                }
-            )
-        }
-    };
+    let d = |p: [f64; 2]| (p[0] - c.from_m[0]).hypot(p[1] - c.from_m[1]) / 1000.0;
     Ok(Some(ProblemSummary {
         kind: ProblemKind::ReturnsToRallyPoint,
         message: format!(
-            "the mission ends in RTL after item {item}, {:.2} km from home, but rally point \
-             {k} is {:.2} km from there (within the {slack:.0} m where the item counts as \
-             reached) and {rule}: the return would end at the rally point, over ground the \
+            "the mission ends in RTL after item {}, {:.2} km from home, but rally point \
+             {k} is {:.2} km from there (within the {:.0} m where the item counts as \
+             reached) and {}: the return would end at the rally point, over ground the \
              check did not model",
-            d(home_m),
-            d(rally[k]),
+            c.item,
+            d(c.home_m),
+            d(c.rally_m[k]),
+            c.slack_m,
+            super::fence_plan::rtl_rule(m.firmware, aircraft.kind),
         ),
-        at: Some(from),
+        at: Some(c.from),
     }))
 }

@@ -16,8 +16,8 @@ use super::{FILE_ROUNDING_M, MissionError, MissionRequest, Terrain};
 use crate::coords::Wgs84;
 use crate::mission::fence::{FencePoint, FencePolygon, Geofence, RallyPoint};
 use crate::mission::fence_plan::{
-    MAX_FENCE_ITEMS, MAX_RALLY_POINTS, ardupilot_rally_defaults, circle_polygon, enclosing_polygon,
-    point_at, polygon, rally_kept_for_rtl, rally_positions,
+    MAX_FENCE_ITEMS, MAX_RALLY_POINTS, circle_polygon, enclosing_polygon, point_at, polygon,
+    rally_kept_for_rtl, rally_positions, rtl_rule,
 };
 use crate::mission::{AltFrame, Mission};
 use crate::terrain::{ElevationGrid, Ground, NoHeight};
@@ -285,74 +285,38 @@ pub(crate) fn route_of(t: &Terrain, m: &Mission) -> Result<Vec<[f64; 2]>, Missio
         .collect())
 }
 
-/// The rally points (`rally`, as planned) a mission that ends in RTL keeps: those its
-/// firmware's RTL would not choose over home from where the return begins (item
-/// `item` at `from`), see [`rally_kept_for_rtl`].
-pub(crate) fn rally_for_rtl(
+/// Keep of a mission's rally points those its closing RTL would not choose over home
+/// from where it begins ([`rally_kept_for_rtl`]).
+pub(crate) fn keep_rally_for_rtl(
     t: &Terrain,
-    m: &Mission,
+    m: &mut Mission,
     a: &crate::mission::Aircraft,
-    item: usize,
-    from: Wgs84,
-    rally: &[RallyPoint],
-) -> Result<Vec<RallyPoint>, MissionError> {
-    let Some(home) = m.home else {
-        return Ok(rally.to_vec());
-    };
-    let geo: Vec<Wgs84> = [
-        from,
-        Wgs84 {
-            lat_deg: home.lat_deg(),
-            lon_deg: home.lon_deg(),
-        },
-    ]
-    .into_iter()
-    .chain(rally.iter().map(|p| Wgs84 {
-        lat_deg: p.lat_deg(),
-        lon_deg: p.lon_deg(),
-    }))
-    .collect();
-    let local: Vec<[f64; 2]> = t
-        .frame
-        .to_local_many(&geo)?
-        .into_iter()
-        .map(|(x, y)| [x, y])
-        .collect();
-    let slack = crate::mission::mission_check::rtl_start_slack_m(m, item, a);
-    Ok(
-        rally_kept_for_rtl(m.firmware, a.kind, local[0], local[1], &local[2..], slack)
-            .into_iter()
-            .map(|k| rally[k])
-            .collect(),
-    )
+) -> Result<(), MissionError> {
+    if let Some(c) = crate::mission::mission_check::rtl_choice(m, &t.frame, a)? {
+        let kept = rally_kept_for_rtl(
+            m.firmware, a.kind, c.from_m, c.home_m, &c.rally_m, c.slack_m,
+        );
+        m.rally = kept.into_iter().map(|k| m.rally[k]).collect();
+    }
+    Ok(())
 }
 
 /// What `plan` says when an RTL mission drops rally points, and on which parameters
-/// the kept ones rely.
-pub(crate) fn rtl_rally_note(
-    m: &Mission,
-    a: &crate::mission::Aircraft,
-    dropped: usize,
-    kept: usize,
-) -> String {
-    let rule = match m.firmware {
+/// the ones kept (`m.rally`) rely.
+pub(crate) fn rtl_rally_note(m: &Mission, a: &crate::mission::Aircraft, dropped: usize) -> String {
+    let kept = m.rally.len();
+    let why = match m.firmware {
         crate::mission::Firmware::Px4 => {
-            "PX4's RTL (RTL_TYPE 0) goes to the closest of home and the rally points, so only \
-                points farther than home from the goal are kept"
-                .to_string()
+            "only points farther than home from the goal are kept".to_string()
         }
-        crate::mission::Firmware::ArduPilot => {
-            let (limit_m, _) = ardupilot_rally_defaults(a.kind);
-            format!(
-                "ArduPilot's RTL goes to the nearest rally point within RALLY_LIMIT_KM; the {kept} \
-                 kept are farther than its default {:.1} km from where the return begins, and a \
-                 larger RALLY_LIMIT_KM would send the return to one",
-                limit_m / 1000.0,
-            )
-        }
+        crate::mission::Firmware::ArduPilot => format!(
+            "the {kept} kept are farther than that from where the return begins, and a larger \
+             RALLY_LIMIT_KM would send the return to one"
+        ),
     };
     format!(
         "{dropped} rally point(s) left out: the mission ends in RTL, and its return would go to \
-            them instead of home ({rule})"
+         them instead of home ({}; {why})",
+        rtl_rule(m.firmware, a.kind)
     )
 }

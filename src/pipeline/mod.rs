@@ -376,13 +376,13 @@ pub fn mission_from_curve(
     // another: the terrain's coordinate transform, a GDAL handle, is not shared
     // between threads.)
     if r.aircraft.kind != VehicleKind::FixedWing || r.frame == AltFrame::Terrain {
-        return mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0], &Default::default());
+        let u = mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0], &Default::default())?;
+        return fence_and_rally(t, r, u);
     }
-    let rank = |c: &CheckedMission| (!c.check.ok(), c.check.flown_length_m);
     // A loiter-to-altitude that climbs (a climb-out's helix; one that only turns onto
     // the route is flown at the altitude already reached).
-    let helix = |c: &CheckedMission| {
-        let pos: Vec<_> = c
+    let helix = |u: &Unfenced| {
+        let pos: Vec<_> = u
             .mission
             .items
             .iter()
@@ -394,33 +394,57 @@ pub fn mission_from_curve(
                 && w[1].alt_m > w[0].alt_m + 1.0
         })
     };
-    let mut best: Option<CheckedMission> = None;
+    // Passing first, then shorter; the first made on a tie.
+    let rank = |u: &Unfenced| (!u.check.ok(), u.check.flown_length_m);
+    let best_of = |made: &[Unfenced]| -> Option<usize> {
+        (0..made.len()).reduce(|b, i| {
+            if rank(&made[i]).partial_cmp(&rank(&made[b])) == Some(std::cmp::Ordering::Less) {
+                i
+            } else {
+                b
+            }
+        })
+    };
+    let mut made: Vec<Unfenced> = Vec::new();
     let mut first_err = None;
     let walked = std::cell::OnceCell::new();
     for (k, &share) in RAMP_SHARES.iter().enumerate() {
-        if k > 0 && best.as_ref().is_some_and(|b| b.check.ok() && !helix(b)) {
+        if k > 0 && best_of(&made).is_some_and(|b| made[b].check.ok() && !helix(&made[b])) {
             break;
         }
         for split_from in [1, 0] {
             match mission_from_curve_with(t, r, curve_m, split_from, share, &walked) {
-                Ok(c) => {
-                    if best.as_ref().is_none_or(|b| {
-                        rank(&c).partial_cmp(&rank(b)) == Some(std::cmp::Ordering::Less)
-                    }) {
-                        best = Some(c);
-                    }
-                }
+                Ok(u) => made.push(u),
                 Err(e) => {
                     first_err.get_or_insert(e);
                 }
             }
         }
     }
-    match (best, first_err) {
-        (Some(b), _) => Ok(b),
-        (None, Some(e)) => Err(e),
-        (None, None) => unreachable!("at least two variants were made"),
+    // The fence and rally points go with the best variant only. Should they fail the
+    // check on it, the next passing one is tried, and with none the shortest flight is
+    // the refusal, as if they had been made for every variant.
+    let mut failed: Option<CheckedMission> = None;
+    while let Some(b) = best_of(&made) {
+        let u = made.remove(b);
+        if !u.check.ok() {
+            return match failed {
+                Some(f) if f.check.flown_length_m <= u.check.flown_length_m => Ok(f),
+                _ => fence_and_rally(t, r, u),
+            };
+        }
+        let c = fence_and_rally(t, r, u)?;
+        if c.check.ok() {
+            return Ok(c);
+        }
+        if failed
+            .as_ref()
+            .is_none_or(|f| c.check.flown_length_m < f.check.flown_length_m)
+        {
+            failed = Some(c);
+        }
     }
+    failed.ok_or_else(|| first_err.expect("at least two variants were made"))
 }
 
 /// [`mission_from_curve`] with the legs from `split_from` on split at their crests
@@ -434,7 +458,7 @@ fn mission_from_curve_with(
     split_from: usize,
     ramp_share: f64,
     walked: &std::cell::OnceCell<Vec<PathPoint>>,
-) -> Result<CheckedMission, MissionError> {
+) -> Result<Unfenced, MissionError> {
     let clock = Instant::now();
     let (grid, a) = (t.ground(), &r.aircraft);
     let (sx, sy) = t.frame.to_local(r.start)?;
@@ -734,30 +758,65 @@ fn mission_from_curve_with(
             .notes
             .push("the ground on the way home is unknown: no RTL altitude clears it".into());
     }
-    let (flown_path_amsl, flown_m) = flown_path(t, &chosen.mission, a, &ctx.settings)?;
-    // The fence and rally points go with the mission chosen, and are checked as the
-    // .plan file holds them, read back.
-    let mut mission = chosen.mission;
+    Ok(Unfenced {
+        mission: chosen.mission,
+        check,
+        settings: ctx.settings,
+        home,
+        limits,
+        waypoints_s,
+        clock,
+    })
+}
+
+/// A variant of [`mission_from_curve`] chosen and checked, before its fence and rally
+/// points: those go with the one variant kept.
+struct Unfenced {
+    mission: Mission,
+    check: MissionCheck,
+    settings: FlightSettings,
+    home: Home,
+    limits: CheckLimits,
+    waypoints_s: f64,
+    /// Since the check began (its time includes the fence's).
+    clock: Instant,
+}
+
+/// The fence and rally points of a checked mission, and their check on the `.plan`
+/// as written and read back.
+fn fence_and_rally(
+    t: &Terrain,
+    r: &MissionRequest,
+    u: Unfenced,
+) -> Result<CheckedMission, MissionError> {
+    let Unfenced {
+        mut mission,
+        mut check,
+        settings,
+        home,
+        limits,
+        waypoints_s,
+        clock,
+    } = u;
+    let a = &r.aircraft;
+    let (flown_path_amsl, flown_m) = flown_path(t, &mission, a, &settings)?;
     mission.fence = fence::plan_fence(t, r, &flown_m)?;
-    let loiter_m = ctx.settings.rtl_loiter_radius_m.max(a.turn_radius_m);
+    let loiter_m = settings.rtl_loiter_radius_m.max(a.turn_radius_m);
     let route = fence::route_of(t, &mission)?;
-    let mut rally = fence::rally_points(t, r, home.alt_amsl_m, &route, loiter_m, &mut check.notes)?;
+    mission.rally = fence::rally_points(t, r, home.alt_amsl_m, &route, loiter_m, &mut check.notes)?;
     // A mission that ends in RTL keeps only the rally points its own return would not
     // go to: both firmwares' RTL may pick a rally point over home (ArduPilot within
     // RALLY_LIMIT_KM, PX4 the closest), and the return the check modelled is home.
-    if r.end == EndAction::Rtl
-        && let Some((item, from)) = crate::mission::mission_check::rtl_start(&mission)
-    {
-        let kept = fence::rally_for_rtl(t, &mission, a, item, from, &rally)?;
-        let dropped = rally.len() - kept.len();
+    if r.end == EndAction::Rtl {
+        let planned = mission.rally.len();
+        fence::keep_rally_for_rtl(t, &mut mission, a)?;
+        let dropped = planned - mission.rally.len();
         if dropped > 0 {
             check
                 .notes
-                .push(fence::rtl_rally_note(&mission, a, dropped, kept.len()));
+                .push(fence::rtl_rally_note(&mission, a, dropped));
         }
-        rally = kept;
     }
-    mission.rally = rally;
     let reread = formats::plan::read_plan(&formats::plan::write_plan(&mission)?)?;
     let fence_problems = crate::mission::mission_check::fence_rally_problems(
         &reread,
@@ -772,7 +831,7 @@ fn mission_from_curve_with(
     Ok(CheckedMission {
         mission,
         check,
-        rtl_alt_above_home_m: ctx.settings.rtl_alt_above_home_m,
+        rtl_alt_above_home_m: settings.rtl_alt_above_home_m,
         flown_path_amsl,
         waypoints_s,
         check_s: clock.elapsed().as_secs_f64(),

@@ -100,26 +100,26 @@ impl Raster {
         let (r0, ty) = axis_cell(v, self.height);
         let c1 = (c0 + 1).min(self.width - 1);
         let r1 = (r0 + 1).min(self.height - 1);
-        // Known ground all round, nearly always: the four weights at once, in the order
-        // and with the result of the loop below (a weight of 0 adds a signed zero). A
-        // NaN anywhere makes the sum NaN, and the loop then decides whether it carries
-        // weight.
-        let (w0, w1) = (self.width * r0, self.width * r1);
-        let h = &self.heights_m;
-        let fast = (1.0 - tx) * (1.0 - ty) * f64::from(h[w0 + c0])
-            + tx * (1.0 - ty) * f64::from(h[w0 + c1])
-            + (1.0 - tx) * ty * f64::from(h[w1 + c0])
-            + tx * ty * f64::from(h[w1 + c1]);
-        if !fast.is_nan() {
-            return Ok(fast);
-        }
-        let mut acc = 0.0f64;
-        for (c, r, w) in [
+        let corners = [
             (c0, r0, (1.0 - tx) * (1.0 - ty)),
             (c1, r0, tx * (1.0 - ty)),
             (c0, r1, (1.0 - tx) * ty),
             (c1, r1, tx * ty),
-        ] {
+        ];
+        let h = |(c, r, _): (usize, usize, f64)| f64::from(self.at(c, r));
+        // Known ground all round, nearly always: the four at once, in the order and
+        // with the result of the loop below (a weight of 0 adds a signed zero). A NaN
+        // anywhere makes the sum NaN, and the loop then decides whether it carries
+        // weight.
+        let fast = corners[0].2 * h(corners[0])
+            + corners[1].2 * h(corners[1])
+            + corners[2].2 * h(corners[2])
+            + corners[3].2 * h(corners[3]);
+        if !fast.is_nan() {
+            return Ok(fast);
+        }
+        let mut acc = 0.0f64;
+        for (c, r, w) in corners {
             if w == 0.0 {
                 continue;
             }

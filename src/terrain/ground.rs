@@ -152,35 +152,8 @@ impl Ground for MemoGround<'_> {
         let key = poly_m.iter().flat_map(|p| [p[0].to_bits(), p[1].to_bits()]);
         self.remembered(key.collect(), || self.inner.highest_in_m(poly_m))
     }
-
-    fn highest_beside_m(
-        &self,
-        x_m: f64,
-        y_m: f64,
-        dir: [f64; 2],
-        (behind_m, ahead_m): (f64, f64),
-        margin_m: f64,
-    ) -> Result<f64, NoHeight> {
-        // Tagged apart from any polygon's key by its odd length.
-        let key = [x_m, y_m, dir[0], dir[1], behind_m, ahead_m, margin_m]
-            .iter()
-            .map(|v| v.to_bits())
-            .collect();
-        self.remembered(key, || {
-            self.inner
-                .highest_beside_m(x_m, y_m, dir, (behind_m, ahead_m), margin_m)
-        })
-    }
-
-    fn corridor_max_m(
-        &self,
-        x_m: f64,
-        y_m: f64,
-        dir: [f64; 2],
-        margin_m: f64,
-    ) -> Result<f64, NoHeight> {
-        self.inner.corridor_max_m(x_m, y_m, dir, margin_m)
-    }
+    // `highest_beside_m` and `corridor_max_m` are the trait's own, through the two
+    // above: the rectangle beside a probe is remembered as any polygon is.
 }
 
 /// How far (metres) an interpolated position may stray from OSR's exact one. A
