@@ -66,6 +66,12 @@ pub struct Terrain {
     source: Option<SourceGround>,
 }
 
+// Mission variants are made on several threads over one terrain.
+const _: () = {
+    const fn shared_between_threads<T: Send + Sync>() {}
+    shared_between_threads::<Terrain>();
+};
+
 impl Terrain {
     /// Open any GDAL raster DEM and bring it into its local metric frame.
     pub fn open(path: &std::path::Path) -> Result<Terrain, TerrainError> {
@@ -372,9 +378,7 @@ pub fn mission_from_curve(
     // but sometimes finds no way onto the piece it is left with, or a longer one), at
     // the first of RAMP_SHARES; and where the best of those still climbs out in a
     // helix, at the steeper shares too. Each goes through the climb-out and the check,
-    // and the shortest passing flight is kept (the first made on a tie). (One after
-    // another: the terrain's coordinate transform, a GDAL handle, is not shared
-    // between threads.)
+    // and the shortest passing flight is kept (the first made on a tie).
     if r.aircraft.kind != VehicleKind::FixedWing || r.frame == AltFrame::Terrain {
         let u = mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0], &Default::default())?;
         return fence_and_rally(t, r, u);
@@ -407,13 +411,18 @@ pub fn mission_from_curve(
     };
     let mut made: Vec<Unfenced> = Vec::new();
     let mut first_err = None;
-    let walked = std::cell::OnceCell::new();
+    let walked = std::sync::Mutex::new(None);
     for (k, &share) in RAMP_SHARES.iter().enumerate() {
         if k > 0 && best_of(&made).is_some_and(|b| made[b].check.ok() && !helix(&made[b])) {
             break;
         }
-        for split_from in [1, 0] {
-            match mission_from_curve_with(t, r, curve_m, split_from, share, &walked) {
+        // The two splits of one share on two threads; kept in this order.
+        let (split, whole) = rayon::join(
+            || mission_from_curve_with(t, r, curve_m, 1, share, &walked),
+            || mission_from_curve_with(t, r, curve_m, 0, share, &walked),
+        );
+        for made_one in [split, whole] {
+            match made_one {
                 Ok(u) => made.push(u),
                 Err(e) => {
                     first_err.get_or_insert(e);
@@ -457,7 +466,7 @@ fn mission_from_curve_with(
     curve_m: &[[f64; 3]],
     split_from: usize,
     ramp_share: f64,
-    walked: &std::cell::OnceCell<Vec<PathPoint>>,
+    walked: &std::sync::Mutex<Option<Vec<PathPoint>>>,
 ) -> Result<Unfenced, MissionError> {
     let clock = Instant::now();
     let (grid, a) = (t.ground(), &r.aircraft);
@@ -538,17 +547,23 @@ fn mission_from_curve_with(
     };
     let leg_ground: &dyn Ground = if zones.is_empty() { grid } else { &walled };
     // The waypoints through the curve are the same for every variant: made once.
-    let mut wps_local = match walked.get() {
-        Some(w) => w.clone(),
-        None => {
-            let w = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
-                let at = match &e {
-                    WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
-                    WaypointError::TooShort => None,
-                };
-                MissionError::Waypoints { source: e, at }
-            })?;
-            walked.get_or_init(|| w).clone()
+    // (A variant on another thread waits for the walk rather than making it twice.)
+    let mut wps_local = {
+        let mut kept = walked
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        match kept.as_ref() {
+            Some(w) => w.clone(),
+            None => {
+                let w = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
+                    let at = match &e {
+                        WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
+                        WaypointError::TooShort => None,
+                    };
+                    MissionError::Waypoints { source: e, at }
+                })?;
+                kept.insert(w).clone()
+            }
         }
     };
     // Lowering the ends and capping by ramps move altitudes only, so each of their

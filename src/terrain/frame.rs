@@ -9,10 +9,59 @@ use crate::coords::Wgs84;
 /// A projected CRS in metres (a UTM zone or the DEM's own projected CRS) with the
 /// transforms to and from WGS84. Axis order is longitude, latitude (traditional GIS
 /// order) on the WGS84 side, easting, northing on the local side.
+///
+/// The frame itself holds no GDAL handle, so it is `Send + Sync` and missions can be
+/// checked on several threads at once: an OGR coordinate transformation must not be
+/// used by two threads together, so each thread makes its own from the WKT on first
+/// use and keeps it (see [`with_transform`]).
+#[derive(Clone)]
 pub struct LocalFrame {
+    /// The CRS as OSR writes it (WKT1 with its authority codes), from which each thread
+    /// makes its own transforms. (PROJJSON would be read back through a name lookup in
+    /// proj.db, some 30 ms each time.)
     wkt: String,
     epsg: Option<u32>,
-    xf: Wgs84Transform,
+    /// Which transforms of a thread's cache are this frame's: frames made apart get
+    /// different ids, clones share theirs (same WKT).
+    id: u64,
+}
+
+/// Transforms a thread keeps, most recently used first; a thread seldom uses more than
+/// one or two frames, and one dropped from the cache is only made again.
+const TRANSFORMS_PER_THREAD: usize = 4;
+
+thread_local! {
+    static TRANSFORMS: std::cell::RefCell<Vec<(u64, std::rc::Rc<Wgs84Transform>)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` with this thread's transforms for `frame`, made from its WKT if the thread
+/// has none yet.
+fn with_transform<T>(
+    frame: &LocalFrame,
+    f: impl FnOnce(&Wgs84Transform) -> Result<T, TerrainError>,
+) -> Result<T, TerrainError> {
+    let cached = TRANSFORMS.with_borrow_mut(|v| {
+        let i = v.iter().position(|(id, _)| *id == frame.id)?;
+        let hit = v.remove(i);
+        let xf = hit.1.clone();
+        v.insert(0, hit);
+        Some(xf)
+    });
+    let xf = match cached {
+        Some(xf) => xf,
+        None => {
+            let mut srs = SpatialRef::from_wkt(&frame.wkt).map_err(TerrainError::gdal("WKT"))?;
+            srs.set_axis_mapping_strategy(AxisMappingStrategy::TraditionalGisOrder);
+            let xf = std::rc::Rc::new(Wgs84Transform::new(&srs)?);
+            TRANSFORMS.with_borrow_mut(|v| {
+                v.insert(0, (frame.id, xf.clone()));
+                v.truncate(TRANSFORMS_PER_THREAD);
+            });
+            xf
+        }
+    };
+    f(&xf)
 }
 
 impl std::fmt::Debug for LocalFrame {
@@ -94,11 +143,15 @@ impl LocalFrame {
     /// A frame in an existing projected CRS (metres).
     pub fn from_srs(mut srs: SpatialRef) -> Result<Self, TerrainError> {
         srs.set_axis_mapping_strategy(AxisMappingStrategy::TraditionalGisOrder);
-        Ok(LocalFrame {
+        static NEXT_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let frame = LocalFrame {
             wkt: srs.to_wkt().map_err(TerrainError::gdal("WKT"))?,
             epsg: super::dem::epsg_of(&srs),
-            xf: Wgs84Transform::new(&srs)?,
-        })
+            id: NEXT_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+        };
+        // Made now on this thread, so a CRS OSR cannot transform is refused here.
+        with_transform(&frame, |_| Ok(()))?;
+        Ok(frame)
     }
 
     /// The frame's CRS as WKT.
@@ -112,22 +165,22 @@ impl LocalFrame {
 
     /// WGS84 -> local metres (easting, northing).
     pub fn to_local(&self, p: Wgs84) -> Result<(f64, f64), TerrainError> {
-        Ok(self.xf.to_crs_many(&[p])?[0])
+        Ok(self.to_local_many(&[p])?[0])
     }
 
     /// Many WGS84 positions at once (one GDAL call).
     pub fn to_local_many(&self, pts: &[Wgs84]) -> Result<Vec<(f64, f64)>, TerrainError> {
-        self.xf.to_crs_many(pts)
+        with_transform(self, |xf| xf.to_crs_many(pts))
     }
 
     /// Local metres -> WGS84.
     pub fn to_wgs84(&self, x_m: f64, y_m: f64) -> Result<Wgs84, TerrainError> {
-        Ok(self.xf.to_wgs84_many(&[(x_m, y_m)])?[0])
+        Ok(self.to_wgs84_many(&[(x_m, y_m)])?[0])
     }
 
     /// Many local positions at once (one GDAL call).
     pub fn to_wgs84_many(&self, pts: &[(f64, f64)]) -> Result<Vec<Wgs84>, TerrainError> {
-        self.xf.to_wgs84_many(pts)
+        with_transform(self, |xf| xf.to_wgs84_many(pts))
     }
 }
 
@@ -142,6 +195,34 @@ mod tests {
         assert_eq!(utm_epsg_for(Wgs84::new(34.3, -118.1).unwrap()), 32611);
         assert_eq!(utm_epsg_for(Wgs84::new(-46.55, -73.2).unwrap()), 32718);
         assert_eq!(utm_epsg_for(Wgs84::new(27.99, 86.92).unwrap()), 32645);
+    }
+
+    #[test]
+    fn a_frame_converts_alike_on_every_thread() {
+        // Each thread makes its own transforms from the frame's WKT: they must agree
+        // with the creating thread's to the bit, both ways, and a clone with them.
+        let f = LocalFrame::utm_for(Wgs84::new(46.85, -121.76).unwrap()).unwrap();
+        let p = Wgs84::new(46.99, -121.92).unwrap();
+        let here = (
+            f.to_local(p).unwrap(),
+            f.to_wgs84(590_000.0, 5_200_000.0).unwrap(),
+        );
+        let g = f.clone();
+        let there = std::thread::scope(|s| {
+            s.spawn(|| {
+                (
+                    f.to_local(p).unwrap(),
+                    g.to_wgs84(590_000.0, 5_200_000.0).unwrap(),
+                )
+            })
+            .join()
+            .unwrap()
+        });
+        assert_eq!(here.0, there.0);
+        assert_eq!(here.1, there.1);
+        // A frame made apart (another zone) never gets this one's transforms.
+        let other = LocalFrame::utm_for(Wgs84::new(46.85, -115.0).unwrap()).unwrap();
+        assert_ne!(other.to_local(p).unwrap(), here.0);
     }
 
     #[test]
