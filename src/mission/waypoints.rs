@@ -410,6 +410,245 @@ pub fn drop_unlowered(wps: Vec<PathPoint>, added: &[bool]) -> Vec<PathPoint> {
     out
 }
 
+/// Cap the altitudes of a path that passes the check by the lowest profile a fixed wing
+/// can fly along it (AMSL): the path's horizontal line is kept, and every altitude is
+/// brought down to that profile, raised by the least height (to a metre) at which the
+/// whole path still passes, plus [`RAMP_SLACK_M`] (as [`cap_by_ramp`] does with its
+/// ramp). Returns the path with the profile's own waypoints added, and which are new;
+/// [`drop_unlowered`] takes out those left on the line.
+///
+/// The profile, along the horizontal distance `s`:
+/// 1. the height needed: the highest ground beside each piece of the path (exactly,
+///    over a rectangle at most a DEM cell long and `margin_m` either side; over the
+///    triangle a turn's arc cuts across at its corner) plus the clearance, at the
+///    pieces' ends (and `start_floor_m` at the start, `goal_floor_m` at the end);
+/// 2. raised where the aircraft could not climb to what follows at `climb_deg`, nor
+///    come down from what went before at `descent_deg` (a pass each way), and level
+///    through each turn, from a little before its arc to a little after it: the
+///    lowest altitudes it can fly, `low(s)`;
+/// 3. the shortest line above that (its upper convex hull): it rests on the crests
+///    that bind and runs straight between them, over the valleys in between. Its
+///    corners are the new waypoints. None falls inside a turn, where the profile is
+///    level, so every turn keeps the legs its arc needs.
+///
+/// Every line between two points of `low` climbs and descends within the limits
+/// (`low` is held to them), so the hull does too; it lies above `low`, so above the
+/// height needed at every piece's end, and since it is straight over each piece, over
+/// the whole piece. The check, run on every try, has the last word (a hull that climbs
+/// through a turn makes its arc climb steeper than the legs).
+#[allow(clippy::too_many_arguments)]
+pub fn cap_by_lowest_profile(
+    wps: Vec<PathPoint>,
+    grid: &dyn Ground,
+    s: &WaypointSettings,
+    margin_m: f64,
+    climb_deg: f64,
+    descent_deg: f64,
+    start_floor_m: f64,
+    goal_floor_m: Option<f64>,
+) -> (Vec<PathPoint>, Vec<bool>) {
+    let unchanged = |wps: Vec<PathPoint>| {
+        let n = wps.len();
+        (wps, vec![false; n])
+    };
+    let n_wp = wps.len();
+    if n_wp < 2 || s.mode != AltMode::Amsl {
+        return unchanged(wps);
+    }
+    let horiz = |a: &PathPoint, b: &PathPoint| [b.x_m - a.x_m, b.y_m - a.y_m];
+    let legs: Vec<f64> = wps
+        .windows(2)
+        .map(|w| {
+            let d = horiz(&w[0], &w[1]);
+            d[0].hypot(d[1])
+        })
+        .collect();
+    // Each interior waypoint's turn: how far before and after it the profile is level
+    // (a twentieth more than the arc's tangent length, and a metre), and the
+    // triangle its arc cuts across.
+    let mut level_m = vec![0.0; n_wp];
+    let mut cut: Vec<Option<[[f64; 2]; 3]>> = vec![None; n_wp];
+    for k in 1..n_wp - 1 {
+        let (u, v) = (horiz(&wps[k - 1], &wps[k]), horiz(&wps[k], &wps[k + 1]));
+        let (lu, lv) = (legs[k - 1], legs[k]);
+        if lu <= 0.0 || lv <= 0.0 {
+            continue;
+        }
+        let cos = ((u[0] * v[0] + u[1] * v[1]) / (lu * lv)).clamp(-1.0, 1.0);
+        let turn = cos.acos();
+        if turn < 1e-6 {
+            continue;
+        }
+        let t = s.turn_radius_m * (0.5 * turn).tan();
+        level_m[k] = 1.05 * t + 1.0;
+        let (tb, ta) = (t.min(lu), t.min(lv));
+        let c = [wps[k].x_m, wps[k].y_m];
+        cut[k] = Some([
+            [c[0] - u[0] / lu * tb, c[1] - u[1] / lu * tb],
+            c,
+            [c[0] + v[0] / lv * ta, c[1] + v[1] / lv * ta],
+        ]);
+    }
+    // The climb-out joins the route at its second waypoint from wherever its helix or
+    // lead ends, so the turn there is not the route's own: the profile is level for as
+    // long as a 120° turn needs, on the leg after it (the first leg is not flown).
+    if n_wp > 2 {
+        level_m[1] = level_m[1].max(1.05 * s.turn_radius_m * 60f64.to_radians().tan() + 1.0);
+    }
+    // The path's points: every piece at most a DEM cell long, and a point where each
+    // turn's level stretch begins and ends. (s, point as given, waypoint index if one.)
+    let piece_m = grid.cell_m().max(1.0);
+    let mut pts: Vec<(f64, PathPoint, Option<usize>)> = vec![(0.0, wps[0], Some(0))];
+    let mut need: Vec<f64> = vec![start_floor_m];
+    let mut along = 0.0;
+    for (k, w) in wps.windows(2).enumerate() {
+        let (a, b) = (w[0], w[1]);
+        let len = legs[k];
+        let d = horiz(&a, &b);
+        let dir = if len > 0.0 {
+            [d[0] / len, d[1] / len]
+        } else {
+            [1.0, 0.0]
+        };
+        // The first leg stands for the climb-out, which is planned after this: one
+        // piece, so that the route still begins at its second waypoint.
+        let n = if k == 0 {
+            1
+        } else {
+            (len / piece_m).ceil().max(1.0) as usize
+        };
+        let mut ts: Vec<f64> = (1..=n).map(|j| j as f64 / n as f64).collect();
+        if len > 0.0 && k > 0 {
+            for t in [level_m[k] / len, 1.0 - level_m[k + 1] / len] {
+                if t > 0.0 && t < 1.0 {
+                    ts.push(t);
+                }
+            }
+        }
+        ts.sort_by(f64::total_cmp);
+        ts.dedup();
+        let mut t0 = 0.0;
+        for &t in &ts {
+            let q = PathPoint {
+                x_m: a.x_m + t * d[0],
+                y_m: a.y_m + t * d[1],
+                alt_m: a.alt_m + t * (b.alt_m - a.alt_m),
+            };
+            let half = 0.5 * (t - t0) * len;
+            let mid = (q.x_m - dir[0] * half, q.y_m - dir[1] * half);
+            let Ok(high) = grid.highest_beside_m(mid.0, mid.1, dir, (half, half), margin_m)
+            else {
+                // Unknown ground beside the path: the path as given stands.
+                return unchanged(wps);
+            };
+            let needed = high + s.limits.clearance_m;
+            let last = need.len() - 1;
+            need[last] = need[last].max(needed);
+            need.push(needed);
+            pts.push((along + t * len, q, (t == 1.0).then_some(k + 1)));
+            t0 = t;
+        }
+        along += len;
+    }
+    for (i, p) in pts.iter().enumerate() {
+        if let Some(tri) = p.2.and_then(|k| cut[k]) {
+            let Ok(high) = grid.highest_in_m(&tri) else {
+                return unchanged(wps);
+            };
+            need[i] = need[i].max(high + s.limits.clearance_m);
+        }
+    }
+    if let Some(g) = goal_floor_m {
+        let last = need.len() - 1;
+        need[last] = need[last].max(g);
+    }
+    // Whether the step from point i to i + 1 lies in a turn's level stretch.
+    let turn_at: Vec<f64> = pts
+        .iter()
+        .filter_map(|p| p.2.map(|k| (p.0, level_m[k])))
+        .filter(|&(_, l)| l > 0.0)
+        .map(|(sk, _)| sk)
+        .collect();
+    let stretch: Vec<f64> = (0..n_wp).filter(|&k| level_m[k] > 0.0).map(|k| level_m[k]).collect();
+    let level = |i: usize| {
+        let (a, b) = (pts[i].0, pts[i + 1].0);
+        turn_at
+            .iter()
+            .zip(&stretch)
+            .any(|(&c, &l)| a < c + l - 1e-9 && b > c - l + 1e-9)
+    };
+    // 2. The lowest altitudes the limits let the aircraft fly.
+    let (up, down) = (
+        climb_deg.to_radians().tan(),
+        descent_deg.to_radians().tan(),
+    );
+    let flat: Vec<bool> = (0..pts.len() - 1).map(level).collect();
+    let mut low = need;
+    for i in (0..low.len() - 1).rev() {
+        let ds = if flat[i] { 0.0 } else { pts[i + 1].0 - pts[i].0 };
+        low[i] = low[i].max(low[i + 1] - up * ds);
+    }
+    for i in 1..low.len() {
+        let ds = if flat[i - 1] { 0.0 } else { pts[i].0 - pts[i - 1].0 };
+        low[i] = low[i].max(low[i - 1] - down * ds);
+    }
+    // 3. Its upper convex hull (a monotone chain: `s` only grows).
+    let mut hull: Vec<usize> = Vec::new();
+    for i in 0..pts.len() {
+        while hull.len() >= 2 {
+            let (a, b) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+            // b is below or on the line from a to i: not a corner of the upper hull.
+            let cross = (pts[b].0 - pts[a].0) * (low[i] - low[a])
+                - (low[b] - low[a]) * (pts[i].0 - pts[a].0);
+            if cross >= 0.0 {
+                hull.pop();
+            } else {
+                break;
+            }
+        }
+        hull.push(i);
+    }
+    // The path: the waypoints and the hull's corners, in order along it, each with its
+    // altitude as given and on the profile.
+    let mut out: Vec<(PathPoint, f64, bool)> = Vec::new();
+    let mut h = 0;
+    for (i, (si, p, wp)) in pts.iter().enumerate() {
+        while h + 1 < hull.len() && hull[h + 1] <= i {
+            h += 1;
+        }
+        let corner = hull[h] == i;
+        if wp.is_none() && !corner {
+            continue;
+        }
+        let profile = if corner {
+            low[i]
+        } else {
+            let (a, b) = (hull[h], hull[h + 1]);
+            let f = (si - pts[a].0) / (pts[b].0 - pts[a].0);
+            low[a] + f * (low[b] - low[a])
+        };
+        out.push((*p, profile, wp.is_none()));
+    }
+    let given: Vec<PathPoint> = out.iter().map(|o| o.0).collect();
+    let top = out.iter().map(|o| o.0.alt_m - o.1).fold(0.0f64, f64::max);
+    let apply = |wps: &mut [PathPoint], lift: f64| {
+        for (k, p) in wps.iter_mut().enumerate() {
+            p.alt_m = given[k].alt_m.min(out[k].1 + lift);
+        }
+    };
+    let mut path = given.clone();
+    let passes_at = |wps: &mut [PathPoint], lift: f64| {
+        apply(wps, lift);
+        check_waypoints(wps, grid, s).1.ok()
+    };
+    let lift = lowest_passing(0.0, top, |l| passes_at(&mut path, l));
+    if !passes_at(&mut path, (lift + RAMP_SLACK_M).min(top)) {
+        apply(&mut path, lift);
+    }
+    let added = out.iter().map(|o| o.2).collect();
+    (path, added)
+}
+
 /// The shortest leg [`split_at_crests`] splits: a kilometre, so that the pieces (a
 /// quarter of it at least) are far longer than the turns at their ends take.
 pub const CREST_SPLIT_MIN_LEG_M: f64 = 1000.0;

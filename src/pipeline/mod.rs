@@ -35,7 +35,8 @@ use crate::mission::flight::{FlightError, FlightSettings, build_flight};
 use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{
-    CREST_SPLIT_MIN_LEG_M, WaypointError, WaypointSettings, cap_by_ramp, curve_to_waypoints,
+    CREST_SPLIT_MIN_LEG_M, WaypointError, WaypointSettings, cap_by_lowest_profile, cap_by_ramp,
+    curve_to_waypoints,
     drop_unlowered, limits_of, lower_end, split_at_crests,
 };
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
@@ -54,6 +55,16 @@ const FILE_ROUNDING_M: f64 = 0.01;
 /// reaches a crest that needs a steep climb from the start without a helix (the check
 /// holds every leg and arc to the limit, and the ramp is raised until it passes).
 const RAMP_SHARES: [f64; 2] = [0.5, 0.8];
+
+/// How a fixed wing's route altitudes are brought down from the planner's curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Altitudes {
+    /// Legs from the `split_from`-th on split at their crests, then capped by ramps from
+    /// the start and to the goal ([`split_at_crests`], [`cap_by_ramp`]).
+    Ramps { split_from: usize },
+    /// Down to the lowest profile along the path ([`cap_by_lowest_profile`]).
+    Lowest,
+}
 
 /// A DEM opened once: its heights in a local metric grid (what the planner works
 /// on), the frame that maps that grid to WGS84, and the ground missions are checked
@@ -373,14 +384,22 @@ pub fn mission_from_curve(
     curve_m: &[[f64; 3]],
 ) -> Result<CheckedMission, MissionError> {
     r.validate()?;
-    // A fixed wing's route capped by ramps (AMSL altitudes) is made in variants: the
-    // first leg split at its crest or not (the climb-out then often needs no helix,
-    // but sometimes finds no way onto the piece it is left with, or a longer one), at
-    // the first of RAMP_SHARES; and where the best of those still climbs out in a
-    // helix, at the steeper shares too. Each goes through the climb-out and the check,
-    // and the shortest passing flight is kept (the first made on a tie).
+    // A fixed wing's route (AMSL altitudes) is made in variants: capped by ramps with
+    // its legs split at their crests, and brought down to its lowest profile, at the
+    // first of RAMP_SHARES; and where the best of those still climbs out in a helix,
+    // both at the steeper share too. Where none passes, the ramps are tried with the
+    // first leg whole (the climb-out sometimes finds no way onto the piece a split
+    // leaves it). Each goes through the climb-out and the check, and the shortest
+    // passing flight is kept (the first made on a tie).
     if r.aircraft.kind != VehicleKind::FixedWing || r.frame == AltFrame::Terrain {
-        let u = mission_from_curve_with(t, r, curve_m, 1, RAMP_SHARES[0], &Default::default())?;
+        let u = mission_from_curve_with(
+            t,
+            r,
+            curve_m,
+            Altitudes::Ramps { split_from: 1 },
+            RAMP_SHARES[0],
+            &Default::default(),
+        )?;
         return fence_and_rally(t, r, u);
     }
     // A loiter-to-altitude that climbs (a climb-out's helix; one that only turns onto
@@ -412,23 +431,53 @@ pub fn mission_from_curve(
     let mut made: Vec<Unfenced> = Vec::new();
     let mut first_err = None;
     let walked = std::sync::Mutex::new(None);
+    let keep = |made: &mut Vec<Unfenced>,
+                first_err: &mut Option<MissionError>,
+                made_one: Result<Unfenced, MissionError>,
+                kind: Altitudes,
+                share: f64| {
+        match made_one {
+            Ok(u) => {
+                tracing::debug!(
+                    "mission variant ({kind:?} at {share} of the limits): {} items, {:.0} m \
+                     flown, {}",
+                    u.mission.items.len(),
+                    u.check.flown_length_m,
+                    match u.check.problems.first() {
+                        None => "passes".to_string(),
+                        Some(p) => format!("fails: {}", p.message),
+                    }
+                );
+                made.push(u)
+            }
+            Err(e) => {
+                first_err.get_or_insert(e);
+            }
+        }
+    };
+    // Two variants of each share on two threads, kept in this order.
+    let both = |kinds: [(Altitudes, f64); 2]| {
+        rayon::join(
+            || mission_from_curve_with(t, r, curve_m, kinds[0].0, kinds[0].1, &walked),
+            || mission_from_curve_with(t, r, curve_m, kinds[1].0, kinds[1].1, &walked),
+        )
+    };
     for (k, &share) in RAMP_SHARES.iter().enumerate() {
         if k > 0 && best_of(&made).is_some_and(|b| made[b].check.ok() && !helix(&made[b])) {
             break;
         }
-        // The two splits of one share on two threads; kept in this order.
-        let (split, whole) = rayon::join(
-            || mission_from_curve_with(t, r, curve_m, 1, share, &walked),
-            || mission_from_curve_with(t, r, curve_m, 0, share, &walked),
-        );
-        for made_one in [split, whole] {
-            match made_one {
-                Ok(u) => made.push(u),
-                Err(e) => {
-                    first_err.get_or_insert(e);
-                }
-            }
-        }
+        let kinds = [(Altitudes::Ramps { split_from: 0 }, share), (Altitudes::Lowest, share)];
+        let (split, lowest) = both(kinds);
+        keep(&mut made, &mut first_err, split, kinds[0].0, share);
+        keep(&mut made, &mut first_err, lowest, kinds[1].0, share);
+    }
+    // The first leg left whole, where nothing else passes.
+    if !made.iter().any(|u| u.check.ok()) {
+        let whole = Altitudes::Ramps { split_from: 1 };
+        let kinds = [(whole, RAMP_SHARES[0]), (whole, RAMP_SHARES[1])];
+        let (half, steeper) = both(kinds);
+        keep(&mut made, &mut first_err, half, whole, kinds[0].1);
+        keep(&mut made, &mut first_err, steeper, whole, kinds[1].1);
     }
     // The fence and rally points go with the best variant only. Should they fail the
     // check on it, the next passing one is tried, and with none the shortest flight is
@@ -464,7 +513,7 @@ fn mission_from_curve_with(
     t: &Terrain,
     r: &MissionRequest,
     curve_m: &[[f64; 3]],
-    split_from: usize,
+    altitudes: Altitudes,
     ramp_share: f64,
     walked: &std::sync::Mutex<Option<Vec<PathPoint>>>,
 ) -> Result<Unfenced, MissionError> {
@@ -616,40 +665,55 @@ fn mission_from_curve_with(
         // follow the ground, and no ramp applies.)
         let (climb_deg, descent_deg) = limits_of(&settings);
         let (climb_deg, descent_deg) = (ramp_share * climb_deg, ramp_share * descent_deg);
-        let (split, added) = split_at_crests(
-            wps_local,
-            &ends_ground,
-            r.lateral_margin_m,
-            CREST_SPLIT_MIN_LEG_M,
-            split_from,
-        );
-        wps_local = split;
-        cap_by_ramp(
-            &mut wps_local,
-            true,
-            takeoff_amsl,
-            climb_deg,
-            &ends_ground,
-            &settings,
-        );
         // The descent only where the mission ends circling the goal, which the waypoint
         // step checks: a landing's approach and a return's turn at the goal are
         // planned after it (climbout.rs), from the goal's altitude.
         let last = wps_local[wps_local.len() - 1];
-        if r.end == EndAction::Loiter
-            && let Ok(g) = grid.elevation_m(last.x_m, last.y_m)
-        {
-            let goal_floor = g + r.clearance_m;
-            cap_by_ramp(
-                &mut wps_local,
-                false,
-                goal_floor,
-                descent_deg,
+        let goal_floor = (r.end == EndAction::Loiter)
+            .then(|| grid.elevation_m(last.x_m, last.y_m).ok())
+            .flatten()
+            .map(|g| g + r.clearance_m);
+        let (capped, added) = match altitudes {
+            Altitudes::Ramps { split_from } => {
+                let (mut split, added) = split_at_crests(
+                    wps_local,
+                    &ends_ground,
+                    r.lateral_margin_m,
+                    CREST_SPLIT_MIN_LEG_M,
+                    split_from,
+                );
+                cap_by_ramp(
+                    &mut split,
+                    true,
+                    takeoff_amsl,
+                    climb_deg,
+                    &ends_ground,
+                    &settings,
+                );
+                if let Some(goal_floor) = goal_floor {
+                    cap_by_ramp(
+                        &mut split,
+                        false,
+                        goal_floor,
+                        descent_deg,
+                        &ends_ground,
+                        &settings,
+                    );
+                }
+                (split, added)
+            }
+            Altitudes::Lowest => cap_by_lowest_profile(
+                wps_local,
                 &ends_ground,
                 &settings,
-            );
-        }
-        wps_local = drop_unlowered(wps_local, &added);
+                r.lateral_margin_m,
+                climb_deg,
+                descent_deg,
+                takeoff_amsl,
+                goal_floor,
+            ),
+        };
+        wps_local = drop_unlowered(capped, &added);
     }
     let xy: Vec<(f64, f64)> = wps_local.iter().map(|p| (p.x_m, p.y_m)).collect();
     let mut geo_wps = Vec::with_capacity(wps_local.len());
