@@ -536,8 +536,7 @@ pub fn cap_by_lowest_profile(
             };
             let half = 0.5 * (t - t0) * len;
             let mid = (q.x_m - dir[0] * half, q.y_m - dir[1] * half);
-            let Ok(high) = grid.highest_beside_m(mid.0, mid.1, dir, (half, half), margin_m)
-            else {
+            let Ok(high) = grid.highest_beside_m(mid.0, mid.1, dir, (half, half), margin_m) else {
                 // Unknown ground beside the path: the path as given stands.
                 return unchanged(wps);
             };
@@ -569,7 +568,10 @@ pub fn cap_by_lowest_profile(
         .filter(|&(_, l)| l > 0.0)
         .map(|(sk, _)| sk)
         .collect();
-    let stretch: Vec<f64> = (0..n_wp).filter(|&k| level_m[k] > 0.0).map(|k| level_m[k]).collect();
+    let stretch: Vec<f64> = (0..n_wp)
+        .filter(|&k| level_m[k] > 0.0)
+        .map(|k| level_m[k])
+        .collect();
     let level = |i: usize| {
         let (a, b) = (pts[i].0, pts[i + 1].0);
         turn_at
@@ -578,18 +580,23 @@ pub fn cap_by_lowest_profile(
             .any(|(&c, &l)| a < c + l - 1e-9 && b > c - l + 1e-9)
     };
     // 2. The lowest altitudes the limits let the aircraft fly.
-    let (up, down) = (
-        climb_deg.to_radians().tan(),
-        descent_deg.to_radians().tan(),
-    );
+    let (up, down) = (climb_deg.to_radians().tan(), descent_deg.to_radians().tan());
     let flat: Vec<bool> = (0..pts.len() - 1).map(level).collect();
     let mut low = need;
     for i in (0..low.len() - 1).rev() {
-        let ds = if flat[i] { 0.0 } else { pts[i + 1].0 - pts[i].0 };
+        let ds = if flat[i] {
+            0.0
+        } else {
+            pts[i + 1].0 - pts[i].0
+        };
         low[i] = low[i].max(low[i + 1] - up * ds);
     }
     for i in 1..low.len() {
-        let ds = if flat[i - 1] { 0.0 } else { pts[i].0 - pts[i - 1].0 };
+        let ds = if flat[i - 1] {
+            0.0
+        } else {
+            pts[i].0 - pts[i - 1].0
+        };
         low[i] = low[i].max(low[i - 1] - down * ds);
     }
     // 3. Its upper convex hull (a monotone chain: `s` only grows).
@@ -597,10 +604,10 @@ pub fn cap_by_lowest_profile(
     for i in 0..pts.len() {
         while hull.len() >= 2 {
             let (a, b) = (hull[hull.len() - 2], hull[hull.len() - 1]);
-            // b is below or on the line from a to i: not a corner of the upper hull.
-            let cross = (pts[b].0 - pts[a].0) * (low[i] - low[a])
-                - (low[b] - low[a]) * (pts[i].0 - pts[a].0);
-            if cross >= 0.0 {
+            // b is below the line from a to i, or on it to a millimetre (points on one
+            // slope, in floating point): not a corner of the upper hull.
+            let f = (pts[b].0 - pts[a].0) / (pts[i].0 - pts[a].0);
+            if low[b] <= low[a] + f * (low[i] - low[a]) + 1e-3 {
                 hull.pop();
             } else {
                 break;
@@ -881,6 +888,79 @@ mod tests {
             drop_unlowered(before.clone(), &added),
             vec![before[0], before[1], before[2], before[3], before[5]]
         );
+    }
+
+    #[test]
+    fn the_lowest_profile_rests_on_the_crests_that_bind() {
+        // Flat ground at 0 with two ridges running north-south, tents falling 1 m per
+        // metre: 600 m high at x = 3025 and 400 m at x = 7025 (the columns of cell
+        // centres there, so the bilinear ground peaks exactly on them). The path runs
+        // east along y = 5000 at 1500 m: the take-off leg to x = 1025, then one leg to
+        // the goal at x = 9025. Clearance 50 m, the profile at 20° up and down, the
+        // start and the goal at 100 m.
+        let h: Vec<f32> = (0..200 * 200)
+            .map(|i| {
+                let x = (i % 200) as f64 * 50.0 + 25.0;
+                (600.0 - (x - 3025.0).abs())
+                    .max(400.0 - (x - 7025.0).abs())
+                    .max(0.0) as f32
+            })
+            .collect();
+        let g = ElevationGrid::new(0.0, 10_000.0, 50.0, 200, 200, h);
+        let mut s = settings();
+        s.limits.max_climb_deg = Some(30.0);
+        s.limits.max_descent_deg = Some(30.0);
+        let wps = vec![
+            pt(25.0, 5000.0, 1500.0),
+            pt(1025.0, 5000.0, 1500.0),
+            pt(9025.0, 5000.0, 1500.0),
+        ];
+        let (out, added) =
+            cap_by_lowest_profile(wps.clone(), &g, &s, 0.0, 20.0, 20.0, 100.0, Some(100.0));
+        // The height needed at a point is the highest ground of the pieces (50 m, a
+        // cell) either side of it, plus 50 m: 650 m at x = 2975..3075 round the first
+        // crest, 450 m at 6975..7075. Both crests bind: the line from the first crest
+        // to the goal passes 4000 / 5950 of the way down from 650 to 100 at x = 7075,
+        // 280 m, under the 450 needed there. The cones of 20° the limits spread from
+        // them lie below the hull. So the hull runs from the start (100 m) to the
+        // first crest plateau (2975, 650), along it to (3075, 650), down to the second
+        // crest (7075, 450) and down to the goal (100 m); waypoint 1 takes the line's
+        // altitude there, 100 + 550 * 1000 / 2950. Everything is then raised by the
+        // 5 m slack, which passes.
+        let want = [
+            (25.0, 105.0, false),
+            (1025.0, 100.0 + 550.0 * 1000.0 / 2950.0 + 5.0, false),
+            (2975.0, 655.0, true),
+            (3075.0, 655.0, true),
+            (7075.0, 455.0, true),
+            (9025.0, 105.0, false),
+        ];
+        assert_eq!(out.len(), want.len(), "{out:?}");
+        for ((p, new), (x, alt, w_new)) in out.iter().zip(&added).zip(want) {
+            assert!((p.x_m - x).abs() < 1e-6 && p.y_m == 5000.0, "{out:?}");
+            assert!((p.alt_m - alt).abs() < 1e-6, "{out:?}");
+            assert_eq!(*new, w_new);
+        }
+        assert!(check_waypoints(&out, &g, &s).1.ok());
+        // Where the path as given is lower than the profile, it stays as given; and
+        // with unknown ground beside it, the path is left as it was.
+        let low_path: Vec<PathPoint> = wps.iter().map(|p| pt(p.x_m, p.y_m, 700.0)).collect();
+        let (out, _) = cap_by_lowest_profile(
+            low_path.clone(),
+            &g,
+            &s,
+            0.0,
+            20.0,
+            20.0,
+            100.0,
+            Some(100.0),
+        );
+        assert!(out.iter().all(|p| p.alt_m <= 700.0));
+        let mut holed = g.clone();
+        holed.raster.heights_m[100 * 200 + 150] = f32::NAN;
+        let (out, added) =
+            cap_by_lowest_profile(wps.clone(), &holed, &s, 0.0, 20.0, 20.0, 100.0, Some(100.0));
+        assert_eq!((out, added), (wps, vec![false; 3]));
     }
 
     fn settings() -> WaypointSettings {

@@ -36,8 +36,7 @@ use crate::mission::flight_path::{AltMode, PathPoint};
 use crate::mission::mission_check::{MissionCheck, MissionCheckError};
 use crate::mission::waypoints::{
     CREST_SPLIT_MIN_LEG_M, WaypointError, WaypointSettings, cap_by_lowest_profile, cap_by_ramp,
-    curve_to_waypoints,
-    drop_unlowered, limits_of, lower_end, split_at_crests,
+    curve_to_waypoints, drop_unlowered, limits_of, lower_end, split_at_crests,
 };
 use crate::mission::{AltFrame, Home, Mission, VehicleKind};
 use crate::plan::{PlanError, PlanRequest, Route, RouteLocal, StageTimes, Which};
@@ -466,7 +465,10 @@ pub fn mission_from_curve(
         if k > 0 && best_of(&made).is_some_and(|b| made[b].check.ok() && !helix(&made[b])) {
             break;
         }
-        let kinds = [(Altitudes::Ramps { split_from: 0 }, share), (Altitudes::Lowest, share)];
+        let kinds = [
+            (Altitudes::Ramps { split_from: 0 }, share),
+            (Altitudes::Lowest, share),
+        ];
         let (split, lowest) = both(kinds);
         keep(&mut made, &mut first_err, split, kinds[0].0, share);
         keep(&mut made, &mut first_err, lowest, kinds[1].0, share);
