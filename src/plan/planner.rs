@@ -955,6 +955,20 @@ fn plan_slices(
         })
         .collect();
     times.pso_s = t.elapsed().as_secs_f64();
+    for (c, alt, r) in &results {
+        tracing::debug!(
+            "swarm from candidate {c:?} at {alt:.0} m: fitness {:.4}, {}",
+            r.best_cost.fitness,
+            if r.best_cost.feasible {
+                format!("feasible, {:.0} m", r.best_cost.length_m)
+            } else {
+                format!(
+                    "infeasible (j1 {:.3}, j2 {:.3}, j3 {:.3})",
+                    r.best_cost.j1, r.best_cost.j2, r.best_cost.j3
+                )
+            }
+        );
+    }
     let mut best = 0;
     for (i, r) in results.iter().enumerate() {
         if r.2.best_cost.fitness < results[best].2.best_cost.fitness {
