@@ -969,31 +969,80 @@ fn plan_slices(
             }
         );
     }
-    let mut best = 0;
-    for (i, r) in results.iter().enumerate() {
-        if r.2.best_cost.fitness < results[best].2.best_cost.fitness {
-            best = i;
-        }
+    // Every swarm's best is scored again on samples half a cell apart, where a curve
+    // that passed a cell apart can still turn or climb too sharply between two
+    // samples; the cheapest that passes there wins, and the safe initial curves (the
+    // candidates, scored the same way) compete too. Only the winner of the coarse
+    // scoring was kept once: on christmas-02 it failed the finer one by a single
+    // sample (a turn of 54.1 m radius against 55), and an unoptimized candidate was
+    // flown instead of the next swarm's best, which passed (3.53 against 3.45 km).
+    struct Scored {
+        from_candidate: Option<usize>,
+        alt: f64,
+        curve: super::bspline::BSpline,
+        samples_m: Vec<[f64; 3]>,
+        cost: CostTerms,
+        coarse_fitness: f64,
+        convergence: Vec<f64>,
     }
-    let (mut from_candidate, mut alt, win) =
-        results.into_iter().nth(best).expect("optimize_best >= 1");
-    let mut problem = problem_at(alt, fine_step);
-    let mut curve = problem.curve(&win.best);
-    let mut samples_m = curve.sample(problem.sample_step_m);
-    let mut cost = evaluate(grid, &samples_m, &problem.cost);
-    let mut convergence = win.convergence;
-    if !cost.feasible {
-        // The safe initial curve is the fallback: the cheapest feasible candidate.
-        if let Some(&c) = order_idx.iter().find(|&&c| scored[c].0.cost.feasible) {
-            alt = scored[c].0.skeleton_alt_amsl_m;
-            problem = problem_at(alt, fine_step);
-            curve = problem.curve(&scored[c].1);
-            samples_m = curve.sample(problem.sample_step_m);
-            cost = evaluate(grid, &samples_m, &problem.cost);
-            from_candidate = Some(c);
-            convergence = vec![cost.fitness];
+    let rescored = |from_candidate: Option<usize>,
+                    alt: f64,
+                    movable: &[f64],
+                    coarse_fitness: f64,
+                    convergence: Vec<f64>| {
+        let problem = problem_at(alt, fine_step);
+        let curve = problem.curve(movable);
+        let samples_m = curve.sample(problem.sample_step_m);
+        let cost = evaluate(grid, &samples_m, &problem.cost);
+        Scored {
+            from_candidate,
+            alt,
+            curve,
+            samples_m,
+            cost,
+            coarse_fitness,
+            convergence,
         }
+    };
+    let mut finals: Vec<Scored> = results
+        .into_iter()
+        .map(|(c, alt, win)| rescored(c, alt, &win.best, win.best_cost.fitness, win.convergence))
+        .collect();
+    // The swarms' results in the order of their coarse fitness (the first on a tie), so
+    // that with none feasible the refusal reports the best the swarms found.
+    finals.sort_by(|a, b| a.coarse_fitness.total_cmp(&b.coarse_fitness));
+    let mut winner = finals
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.cost.feasible)
+        .min_by(|a, b| {
+            a.1.cost
+                .fitness
+                .total_cmp(&b.1.cost.fitness)
+                .then(a.0.cmp(&b.0))
+        })
+        .map(|(i, _)| i);
+    if let Some(&c) = order_idx.iter().find(|&&c| scored[c].0.cost.feasible)
+        && winner.is_none_or(|w| scored[c].0.cost.fitness < finals[w].cost.fitness)
+    {
+        let alt = scored[c].0.skeleton_alt_amsl_m;
+        let f = rescored(Some(c), alt, &scored[c].1, f64::NAN, Vec::new());
+        let f = Scored {
+            convergence: vec![f.cost.fitness],
+            ..f
+        };
+        finals.push(f);
+        winner = Some(finals.len() - 1);
     }
+    let Scored {
+        from_candidate,
+        alt,
+        curve,
+        samples_m,
+        cost,
+        convergence,
+        ..
+    } = finals.swap_remove(winner.unwrap_or(0));
     Ok(RouteLocal {
         control_points_m: curve.control_points.clone(),
         order: curve.order,
