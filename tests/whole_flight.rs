@@ -12,8 +12,12 @@
 //! - each NAV_LOITER_TO_ALT is drawn as a circle of its radius round its centre,
 //!   ending at its altitude;
 //! - the rule of issue #11: every drawn point is above the ground (the launch and
-//!   touch-down fields aside), and from the first point that has the clearance to the
-//!   last one (or the end, when the flight does not end on the ground) every point has it.
+//!   touch-down fields aside), and from the end of the climb-out to the last point that
+//!   has the clearance (or the end, when the flight does not end on the ground) every
+//!   point has it. A multirotor's climb-out ends where it first has the clearance; a
+//!   fixed wing's is held as departures are designed (docs/mission.md): each point
+//!   needs 0.24 x tan 12° of the distance flown beyond the launch field above the
+//!   ground, and the climb-out ends where that reaches the clearance.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -330,10 +334,42 @@ fn verify(s: &Spec, p: &Planned, fixed_wing: bool) {
         last_item == cmd::NAV_LAND || (last_item == cmd::NAV_RETURN_TO_LAUNCH && !fixed_wing);
     let touchdown = *path.last().unwrap();
     let field = s.pixel_m.max(MARGIN_M);
-    let first = clear
-        .iter()
-        .position(|c| c.0 >= s.clearance_m - TOL_M)
-        .expect("the flight reaches the clearance");
+    // Horizontal distance flown from home, along the drawn path.
+    let mut flown = vec![0.0; path.len()];
+    for i in 1..path.len() {
+        let e = en(path[i - 1], path[i]);
+        flown[i] = flown[i - 1] + e[0].hypot(e[1]);
+    }
+    // A fixed wing's climb-out is held as departures are designed (docs/mission.md):
+    // the height it needs grows at 0.24 of its 12° climb gradient with the distance
+    // flown beyond the launch field, and from where that reaches the clearance the
+    // clearance holds. A multirotor's climb-out lasts until it first has the clearance.
+    let gradient = 0.24 * FIXED_WING_SLOPE_DEG.to_radians().tan();
+    let first = if fixed_wing {
+        let end_m = field + s.clearance_m / gradient;
+        let first = flown
+            .iter()
+            .position(|&f| f >= end_m)
+            .expect("the flight is longer than its climb-out");
+        for i in 0..first {
+            let (c, q) = clear[i];
+            let need = (gradient * (flown[i] - field)).min(s.clearance_m);
+            let e = en(h, q);
+            assert!(
+                e[0].hypot(e[1]) <= field || c >= need - TOL_M,
+                "{}: climb-out point {i} at {q:?}, {:.0} m flown, has {c:.1} m, below the \
+                 {need:.1} m it needs there",
+                s.name,
+                flown[i]
+            );
+        }
+        first
+    } else {
+        clear
+            .iter()
+            .position(|c| c.0 >= s.clearance_m - TOL_M)
+            .expect("the flight reaches the clearance")
+    };
     let last = if on_ground_at_end {
         clear
             .iter()
