@@ -492,9 +492,8 @@ pub fn cap_by_lowest_profile(
     // The climb-out joins the route at its second waypoint from wherever its helix or
     // lead ends, so the turn there is not the route's own: the profile is level for as
     // long as a 120° turn needs, on the leg after it (the first leg is not flown).
-    let join_m = 1.05 * s.turn_radius_m * 60f64.to_radians().tan() + 1.0;
     if n_wp > 2 {
-        level_m[1] = level_m[1].max(join_m);
+        level_m[1] = level_m[1].max(1.05 * s.turn_radius_m * 60f64.to_radians().tan() + 1.0);
     }
     // The path's points: every piece at most a DEM cell long, and a point where each
     // turn's level stretch begins and ends. (s, point as given, waypoint index if one.)
@@ -512,21 +511,13 @@ pub fn cap_by_lowest_profile(
             [1.0, 0.0]
         };
         // The first leg stands for the climb-out, which is planned after this: one
-        // piece, so that the route still begins at its second waypoint. A route of one
-        // leg has no second waypoint to begin at: its leg is cut into pieces from as
-        // far from the start as a 120° turn needs (the climb-out joins the route at
-        // the first corner of the profile).
-        let mut ts: Vec<f64> = if k > 0 {
-            let n = (len / piece_m).ceil().max(1.0) as usize;
-            (1..=n).map(|j| j as f64 / n as f64).collect()
-        } else if n_wp == 2 && len > join_m {
-            let n = ((len - join_m) / piece_m).ceil().max(1.0) as usize;
-            (0..=n)
-                .map(|j| (join_m + (len - join_m) * j as f64 / n as f64) / len)
-                .collect()
+        // piece, so that the route still begins at its second waypoint.
+        let n = if k == 0 {
+            1
         } else {
-            vec![1.0]
+            (len / piece_m).ceil().max(1.0) as usize
         };
+        let mut ts: Vec<f64> = (1..=n).map(|j| j as f64 / n as f64).collect();
         if len > 0.0 && k > 0 {
             for t in [level_m[k] / len, 1.0 - level_m[k + 1] / len] {
                 if t > 0.0 && t < 1.0 {
@@ -950,31 +941,6 @@ mod tests {
             assert!((p.alt_m - alt).abs() < 1e-6, "{out:?}");
             assert_eq!(*new, w_new);
         }
-        assert!(check_waypoints(&out, &g, &s).1.ok());
-        // A route of one leg is cut into pieces too, from where the climb-out may join
-        // it (as far from the start as a 120° turn at the 60 m radius needs, 5 % more
-        // and a metre: 110.1 m): the same two crests bind, the plateau over the first
-        // is the 650 m needed there plus the slack, and both ends are at their floors.
-        let one = vec![wps[0], wps[2]];
-        let (out, added) =
-            cap_by_lowest_profile(one.clone(), &g, &s, 0.0, 20.0, 20.0, 100.0, Some(100.0));
-        let join_m = 1.05 * 60.0 * 60f64.to_radians().tan() + 1.0;
-        assert_eq!((out[0].alt_m, out[out.len() - 1].alt_m), (105.0, 105.0));
-        assert!(added[1..out.len() - 1].iter().all(|&a| a));
-        assert!(out[1].x_m >= 25.0 + join_m - 1e-9, "{out:?}");
-        let top = out.iter().map(|p| p.alt_m).fold(f64::MIN, f64::max);
-        assert!((top - 655.0).abs() < 1e-6, "{out:?}");
-        // Along the path, at the second crest, at least the 450 m needed and the slack
-        // (the pieces no longer end on the crests, so the corners are a piece off them).
-        let at = |x: f64| {
-            let k = out.windows(2).position(|w| w[1].x_m >= x).unwrap();
-            let (a, b) = (out[k], out[k + 1]);
-            a.alt_m + (x - a.x_m) / (b.x_m - a.x_m) * (b.alt_m - a.alt_m)
-        };
-        assert!(
-            at(3025.0) >= 655.0 - 1e-6 && at(7025.0) >= 455.0 - 1e-6,
-            "{out:?}"
-        );
         assert!(check_waypoints(&out, &g, &s).1.ok());
         // Where the path as given is lower than the profile, it stays as given; and
         // with unknown ground beside it, the path is left as it was.
