@@ -597,24 +597,27 @@ fn mission_from_curve_with(
         high_m: fence::no_fly_height_m(r),
     };
     let leg_ground: &dyn Ground = if zones.is_empty() { grid } else { &walled };
-    // The waypoints through the curve are the same for every variant: made once.
-    // (A variant on another thread waits for the walk rather than making it twice.)
-    let mut wps_local = {
-        let mut kept = walked
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        match kept.as_ref() {
-            Some(w) => w.clone(),
-            None => {
-                let w = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
-                    let at = match &e {
-                        WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
-                        WaypointError::TooShort => None,
-                    };
-                    MissionError::Waypoints { source: e, at }
-                })?;
-                kept.insert(w).clone()
-            }
+    // The waypoints through the curve are the same for every variant: made once, or
+    // by both of two variants that start together (the walk is deterministic, and no
+    // lock is held while it runs).
+    let made_walk = walked
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+        .clone();
+    let mut wps_local = match made_walk {
+        Some(w) => w,
+        None => {
+            let w = curve_to_waypoints(&curve, leg_ground, &settings).map_err(|e| {
+                let at = match &e {
+                    WaypointError::NoSafeLeg { x_m, y_m, .. } => t.wgs84(*x_m, *y_m),
+                    WaypointError::TooShort => None,
+                };
+                MissionError::Waypoints { source: e, at }
+            })?;
+            *walked
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner()) = Some(w.clone());
+            w
         }
     };
     // Lowering the ends and capping by ramps move altitudes only, so each of their
