@@ -13,7 +13,7 @@ use crate::coords::Wgs84;
 /// The frame itself holds no GDAL handle, so it is `Send + Sync` and missions can be
 /// checked on several threads at once: an OGR coordinate transformation must not be
 /// used by two threads together, so each thread makes its own from the WKT on first
-/// use and keeps it (see [`with_transform`]).
+/// use and keeps it (see `with_transform`).
 #[derive(Clone)]
 pub struct LocalFrame {
     /// The CRS as OSR writes it (WKT1 with its authority codes), from which each thread
