@@ -303,6 +303,12 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
         r.aircraft.turn_radius_m.max(1.0),
     );
     req.lateral_margin_m = r.lateral_margin_m + t.grid.cell_m();
+    // A multirotor flies a corner whose fillet does not fit on a tighter arc
+    // (`FlightPath::tightening`, as the waypoint step and the check model it): its
+    // curve needs no room to spare at the turn radius.
+    if r.aircraft.kind == VehicleKind::Multirotor {
+        req.turn_check_factor = 1.0;
+    }
     // The curve keeps the aircraft's slope limits, as the waypoint step does; in the
     // terrain frame neither limits the AMSL slope (the aircraft climbs with the ground).
     if r.frame != AltFrame::Terrain {

@@ -82,6 +82,10 @@ pub struct PlanRequest {
     pub turn_radius_m: f64,
     /// Ground within this distance either side of the track counts for the clearance.
     pub lateral_margin_m: f64,
+    /// Curvature is checked against the turn radius times this
+    /// ([`TURN_RADIUS_CHECK_FACTOR`] by default); 1 for a vehicle that flies a corner
+    /// tighter where its fillet does not fit (a multirotor), which needs no room to spare.
+    pub turn_check_factor: f64,
     /// Steepest climb and descent the curve may have, degrees (`None`: no limit; in the
     /// terrain frame the waypoint step has none either).
     pub max_climb_deg: Option<f64>,
@@ -132,6 +136,7 @@ impl PlanRequest {
             floor_amsl_m,
             turn_radius_m,
             lateral_margin_m: 0.0,
+            turn_check_factor: TURN_RADIUS_CHECK_FACTOR,
             max_climb_deg: None,
             max_descent_deg: None,
             cell_m: None,
@@ -775,7 +780,7 @@ fn plan_slices(
     // inside the limits, so the waypoint step never meets a turn or a slope it cannot
     // fly (see the constants).
     let mut cost = cost_params(req);
-    cost.turn_radius_m = TURN_RADIUS_CHECK_FACTOR * req.turn_radius_m;
+    cost.turn_radius_m = req.turn_check_factor * req.turn_radius_m;
     cost.max_climb_deg = req.max_climb_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
     cost.max_descent_deg = req.max_descent_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
     let (x0, y0, x1, y1) = grid.extent_m();
