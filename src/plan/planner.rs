@@ -987,35 +987,31 @@ fn plan_slices(
         curve: super::bspline::BSpline,
         samples_m: Vec<[f64; 3]>,
         cost: CostTerms,
-        coarse_fitness: f64,
         convergence: Vec<f64>,
     }
-    let rescored = |from_candidate: Option<usize>,
-                    alt: f64,
-                    movable: &[f64],
-                    coarse_fitness: f64,
-                    convergence: Vec<f64>| {
-        let problem = problem_at(alt, fine_step);
-        let curve = problem.curve(movable);
-        let samples_m = curve.sample(problem.sample_step_m);
-        let cost = evaluate(grid, &samples_m, &problem.cost);
-        Scored {
-            from_candidate,
-            alt,
-            curve,
-            samples_m,
-            cost,
-            coarse_fitness,
-            convergence,
-        }
-    };
-    let mut finals: Vec<Scored> = results
-        .into_iter()
-        .map(|(c, alt, win)| rescored(c, alt, &win.best, win.best_cost.fitness, win.convergence))
-        .collect();
+    let rescored =
+        |from_candidate: Option<usize>, alt: f64, movable: &[f64], convergence: Vec<f64>| {
+            let problem = problem_at(alt, fine_step);
+            let curve = problem.curve(movable);
+            let samples_m = curve.sample(problem.sample_step_m);
+            let cost = evaluate(grid, &samples_m, &problem.cost);
+            Scored {
+                from_candidate,
+                alt,
+                curve,
+                samples_m,
+                cost,
+                convergence,
+            }
+        };
     // The swarms' results in the order of their coarse fitness (the first on a tie), so
     // that with none feasible the refusal reports the best the swarms found.
-    finals.sort_by(|a, b| a.coarse_fitness.total_cmp(&b.coarse_fitness));
+    let mut results = results;
+    results.sort_by(|a, b| a.2.best_cost.fitness.total_cmp(&b.2.best_cost.fitness));
+    let mut finals: Vec<Scored> = results
+        .into_iter()
+        .map(|(c, alt, win)| rescored(c, alt, &win.best, win.convergence))
+        .collect();
     let mut winner = finals
         .iter()
         .enumerate()
@@ -1031,7 +1027,7 @@ fn plan_slices(
         && winner.is_none_or(|w| scored[c].0.cost.fitness < finals[w].cost.fitness)
     {
         let alt = scored[c].0.skeleton_alt_amsl_m;
-        let f = rescored(Some(c), alt, &scored[c].1, f64::NAN, Vec::new());
+        let f = rescored(Some(c), alt, &scored[c].1, Vec::new());
         let f = Scored {
             convergence: vec![f.cost.fitness],
             ..f
