@@ -122,21 +122,31 @@ def flown_path(pts: np.ndarray, alts: np.ndarray, turn_radius: float, step: floa
     """Samples (x, y, z, tangent angle) of legs with fillets through 2-D vertices `pts`."""
     n = len(pts)
     # Tangent points: at each interior vertex, d before and after it.
+    # A turn is flown at the turn radius where its arc fits between the arcs of its
+    # neighbours (each at the turn radius too); one that does not fit is cut to half of
+    # its shorter leg (a tighter arc: what a multirotor that slows for it flies; a fixed
+    # wing's mission with such a turn is refused by mavplan's own check).
     d_in = np.zeros(n)  # distance before vertex i where its fillet starts (on leg i-1)
     arcs = {}
+    legs = np.hypot(*(np.diff(pts, axis=0).T)) if n > 1 else np.zeros(0)
+    theta = np.zeros(n)
+    full = np.zeros(n)
     for i in range(1, n - 1):
-        a = pts[i] - pts[i - 1]
-        b = pts[i + 1] - pts[i]
-        la, lb = np.hypot(*a), np.hypot(*b)
+        la, lb = legs[i - 1], legs[i]
         if la < 1e-6 or lb < 1e-6:
             continue
-        cosang = np.clip(np.dot(a, b) / (la * lb), -1, 1)
-        theta = math.acos(cosang)
-        if theta < 1e-4:
+        cosang = np.clip(np.dot(pts[i] - pts[i - 1], pts[i + 1] - pts[i]) / (la * lb), -1, 1)
+        theta[i] = math.acos(cosang)
+        if theta[i] >= 1e-4:
+            full[i] = turn_radius * math.tan(theta[i] / 2) if theta[i] < math.pi - 1e-9 else math.inf
+    for i in range(1, n - 1):
+        if theta[i] < 1e-4:
             continue
-        d = min(turn_radius * math.tan(theta / 2), la / 2, lb / 2)
+        la, lb = legs[i - 1], legs[i]
+        fits = full[i] <= la - full[i - 1] + 1e-9 and full[i] <= lb - full[i + 1] + 1e-9
+        d = full[i] if fits else min(full[i], la / 2, lb / 2)
         d_in[i] = d
-        arcs[i] = (theta, d / math.tan(theta / 2))
+        arcs[i] = (theta[i], d / math.tan(theta[i] / 2))
 
     def leg_alt(i, s):  # altitude on leg i (pts[i] -> pts[i+1]) at distance s from pts[i]
         L = np.hypot(*(pts[i + 1] - pts[i]))

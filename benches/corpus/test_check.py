@@ -49,11 +49,30 @@ def test_fillet_right_angle() -> None:
 
 
 def test_fillet_short_legs_shrink_the_radius() -> None:
-    # Legs of 100 m and a 90 degree turn at R = 100: the tangent distance is cut to 50 m.
-    pts = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]])
+    # Legs of 80 m and a 90 degree turn at R = 100: the 100 m tangent does not fit, and
+    # is cut to half a leg, 40 m (a 40 m arc).
+    pts = np.array([[0.0, 0.0], [80.0, 0.0], [80.0, 80.0]])
     path = check.flown_path(pts, np.zeros(3), 100.0, 1.0)
     seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
-    assert abs(seg.sum() - (50 + math.pi / 2 * 50 + 50)) < 0.05, seg.sum()
+    assert abs(seg.sum() - (40 + math.pi / 2 * 40 + 40)) < 0.05, seg.sum()
+
+
+def test_a_sharp_turn_that_fits_is_flown_at_the_turn_radius() -> None:
+    # East 300 m, then back west-north-west 2000 m: a 150 degree turn at R = 50 starts
+    # 50 tan(75 deg) = 186.6 m before the corner, more than half the first leg, and fits:
+    # 113.4 m straight, 50 x 5 pi / 6 of arc, 2000 - 186.6 m straight.
+    a = math.radians(150)
+    pts = np.array([[0.0, 0.0], [300.0, 0.0], [300.0 + 2000 * math.cos(a), 2000 * math.sin(a)]])
+    path = check.flown_path(pts, np.zeros(3), 50.0, 1.0)
+    seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+    t = 50 * math.tan(math.radians(75))
+    expected = (300 - t) + 50 * 5 * math.pi / 6 + (2000 - t)
+    assert abs(seg.sum() - expected) < 0.05, (seg.sum(), expected)
+    # Two turns sharing a leg too short for both arcs: each is cut to half of it.
+    pts = np.array([[0.0, 0.0], [1000.0, 0.0], [1000.0, 150.0], [0.0, 150.0]])
+    path = check.flown_path(pts, np.zeros(4), 100.0, 1.0)
+    seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+    assert abs(seg.sum() - (925 + 2 * math.pi / 2 * 75 + 925)) < 0.05, seg.sum()
 
 
 def test_helix_half_a_turn() -> None:

@@ -722,6 +722,42 @@ impl Flight {
             .sum()
     }
 
+    /// The length flown in 3-D, with every climb and descent, as an airspeed times a
+    /// time measures it (loiter circles at the end not counted). In the terrain frame,
+    /// whose altitudes are above the ground, only the vertical pieces add their height.
+    pub fn length_3d_m(&self) -> f64 {
+        let amsl = self.mode == AltMode::Amsl;
+        self.pieces
+            .iter()
+            .map(|p| match p {
+                Piece::Route { first, last } => {
+                    let path = self.route_path(*first, *last);
+                    if amsl {
+                        path.flown_length_3d_m()
+                    } else {
+                        path.flown_length_m()
+                    }
+                }
+                Piece::Line { a, b, agl, .. } => {
+                    let h = (b[0] - a[0]).hypot(b[1] - a[1]);
+                    if *agl { h } else { h.hypot(b[2] - a[2]) }
+                }
+                Piece::Helix { helix, .. } => {
+                    let l = helix.length_m();
+                    if helix.agl {
+                        l
+                    } else {
+                        // The altitude changes over the first `change_len_m` of arc.
+                        let c = helix.change_len_m.min(l);
+                        c.hypot(helix.alt1_m - helix.alt0_m) + (l - c)
+                    }
+                }
+                Piece::Vertical { alt0_m, alt1_m, .. } => (alt1_m - alt0_m).abs(),
+                Piece::Loiter { .. } => 0.0,
+            })
+            .sum()
+    }
+
     /// The flown path to draw, as `[x, y, altitude AMSL]` about `step_m` apart, in
     /// the order flown: the take-off line or climb, the legs with their turn arcs,
     /// every helix and loiter circle, the approach and the return. Points over

@@ -208,6 +208,37 @@ impl FlightPath {
         l
     }
 
+    /// The length flown along the legs and turns with their climbs and descents:
+    /// each leg's straight part at its own slope, each turn's arc at the mean slope of
+    /// the legs beside it (altitudes change linearly along the polyline). Meaningful
+    /// where the altitudes are AMSL.
+    pub fn flown_length_3d_m(&self) -> f64 {
+        let secant: Vec<f64> = (0..self.leg_len_m.len())
+            .map(|k| {
+                let (h, dz) = (
+                    self.leg_len_m[k],
+                    self.points[k + 1].alt_m - self.points[k].alt_m,
+                );
+                if h > 0.0 { h.hypot(dz) / h } else { 1.0 }
+            })
+            .collect();
+        let mut l: f64 = self.leg_len_m.iter().zip(&secant).map(|(h, f)| h * f).sum();
+        // A leg of no length still climbs (a waypoint stacked on another).
+        for k in 0..self.leg_len_m.len() {
+            if self.leg_len_m[k] <= 0.0 {
+                l += (self.points[k + 1].alt_m - self.points[k].alt_m).abs();
+            }
+        }
+        for t in &self.turns {
+            if t.fits {
+                let f = 0.5 * (secant[t.waypoint - 1] + secant[t.waypoint]);
+                let theta = t.angle_deg.to_radians();
+                l += (t.radius_m * theta - 2.0 * t.tangent_m) * f;
+            }
+        }
+        l
+    }
+
     /// Altitude (path mode) at polyline distance `s_m`, linear between waypoints.
     pub fn alt_at(&self, s_m: f64) -> f64 {
         let n = self.points.len();
@@ -371,6 +402,39 @@ mod tests {
         );
         assert!(back.turns[0].fits && back.turns[0].tangent_m == 0.0);
         assert!((back.flown_length_m() - 200.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_3d_length_adds_each_legs_climb_hand_worked() {
+        // East 1000 m level at 0, then north 1000 m climbing 100 m; R = 100 m. The
+        // fillet takes 100 m of each leg (R tan 45°) and flies 50π m of arc.
+        // Horizontally: 900 + 900 + 50π. In 3-D the second leg's straight part
+        // is 900 sqrt(1 + 0.1²) and the arc flies at the mean of the two slopes:
+        // 50π (1 + sqrt(1.01)) / 2.
+        let fp = FlightPath::new(
+            vec![
+                p(0.0, 0.0, 0.0),
+                p(1000.0, 0.0, 0.0),
+                p(1000.0, 1000.0, 100.0),
+            ],
+            100.0,
+        );
+        let arc = 50.0 * std::f64::consts::PI;
+        let secant = 1.01f64.sqrt();
+        assert!((fp.flown_length_m() - (1800.0 + arc)).abs() < 1e-9);
+        let expect = 900.0 + 900.0 * secant + arc * (1.0 + secant) / 2.0;
+        assert!(
+            (fp.flown_length_3d_m() - expect).abs() < 1e-9,
+            "{} against {expect}",
+            fp.flown_length_3d_m()
+        );
+        // A stacked waypoint (no horizontal leg) climbs straight up: its height counts.
+        let stacked = FlightPath::new(
+            vec![p(0.0, 0.0, 0.0), p(300.0, 0.0, 40.0), p(300.0, 0.0, 90.0)],
+            100.0,
+        );
+        let expect = 300.0f64.hypot(40.0) + 50.0;
+        assert!((stacked.flown_length_3d_m() - expect).abs() < 1e-9);
     }
 
     #[test]

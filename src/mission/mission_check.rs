@@ -50,7 +50,11 @@ pub struct MissionCheck {
     pub min_clearance_m: Option<f64>,
     pub min_clearance_at: Option<Wgs84>,
     pub max_alt_amsl_m: Option<f64>,
+    /// The horizontal length flown (the summary's "route length").
     pub flown_length_m: f64,
+    /// The length flown with its climbs and descents ([`Flight::length_3d_m`]): what
+    /// the mission variants compete on.
+    pub flown_length_3d_m: f64,
     pub parts: Vec<PartSummary>,
     pub problems: Vec<ProblemSummary>,
     pub notes: Vec<String>,
@@ -68,7 +72,7 @@ impl MissionCheck {
 impl Serialize for MissionCheck {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let mut st = s.serialize_struct("MissionCheck", 11)?;
+        let mut st = s.serialize_struct("MissionCheck", 12)?;
         st.serialize_field("ok", &self.ok())?;
         st.serialize_field("clearance_m", &self.clearance_m)?;
         st.serialize_field("turn_radius_m", &self.turn_radius_m)?;
@@ -76,6 +80,7 @@ impl Serialize for MissionCheck {
         st.serialize_field("min_clearance_at", &self.min_clearance_at)?;
         st.serialize_field("max_alt_amsl_m", &self.max_alt_amsl_m)?;
         st.serialize_field("flown_length_m", &self.flown_length_m)?;
+        st.serialize_field("flown_length_3d_m", &self.flown_length_3d_m)?;
         st.serialize_field("parts", &self.parts)?;
         st.serialize_field("problems", &self.problems)?;
         st.serialize_field("notes", &self.notes)?;
@@ -248,6 +253,7 @@ pub fn check_mission_with(
         min_clearance_at: to_geo(report.min_clearance_at_m)?,
         max_alt_amsl_m: report.max_alt_amsl_m,
         flown_length_m: flight.length_m(),
+        flown_length_3d_m: flight.length_3d_m(),
         parts,
         problems,
         notes: flight.notes,

@@ -110,7 +110,7 @@ impl Context<'_> {
 pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidate>, MissionError> {
     let mut keyed: Vec<(f64, Mission)> = ms
         .into_iter()
-        .map(|m| (flown_length_m(ctx, &m), m))
+        .map(|m| (flown_length_3d_m(ctx, &m), m))
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut tried = Vec::with_capacity(keyed.len());
@@ -151,7 +151,7 @@ pub(crate) fn best_climb_out(
             let mut cut = m.clone();
             cut.items
                 .truncate((m.items.len() + 4).saturating_sub(base_len));
-            (flown_length_m(ctx, &cut), cut, m)
+            (flown_length_3d_m(ctx, &cut), cut, m)
         })
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -203,9 +203,9 @@ pub(crate) fn best_climb_out(
     Ok(best(whole))
 }
 
-/// The horizontal length `m` flies, infinite when its flight cannot be built (it
-/// sorts last).
-fn flown_length_m(ctx: &Context, m: &Mission) -> f64 {
+/// The length `m` flies in 3-D, infinite when its flight cannot be built (it sorts
+/// last).
+fn flown_length_3d_m(ctx: &Context, m: &Mission) -> f64 {
     build_flight(
         m,
         ctx.aircraft,
@@ -213,7 +213,7 @@ fn flown_length_m(ctx: &Context, m: &Mission) -> f64 {
         &ctx.terrain.frame,
         &ctx.settings,
     )
-    .map_or(f64::INFINITY, |f| f.length_m())
+    .map_or(f64::INFINITY, |f| f.length_3d_m())
 }
 
 fn problems_text(c: &MissionCheck) -> String {
@@ -230,8 +230,8 @@ fn problems_text(c: &MissionCheck) -> String {
 
 fn best(cands: Vec<Candidate>) -> Option<Candidate> {
     cands.into_iter().min_by(|a, b| {
-        (a.check.problems.len(), a.check.flown_length_m)
-            .partial_cmp(&(b.check.problems.len(), b.check.flown_length_m))
+        (a.check.problems.len(), a.check.flown_length_3d_m)
+            .partial_cmp(&(b.check.problems.len(), b.check.flown_length_3d_m))
             .unwrap_or(std::cmp::Ordering::Equal)
     })
 }

@@ -422,8 +422,9 @@ pub fn mission_from_curve(
                 && w[1].alt_m > w[0].alt_m + 1.0
         })
     };
-    // Passing first, then shorter; the first made on a tie.
-    let rank = |u: &Unfenced| (!u.check.ok(), u.check.flown_length_m);
+    // Passing first, then shorter in 3-D (a variant that dips between crests flies
+    // its climbs again); the first made on a tie.
+    let rank = |u: &Unfenced| (!u.check.ok(), u.check.flown_length_3d_m);
     let best_of = |made: &[Unfenced]| -> Option<usize> {
         (0..made.len()).reduce(|b, i| {
             if rank(&made[i]).partial_cmp(&rank(&made[b])) == Some(std::cmp::Ordering::Less) {
@@ -445,9 +446,10 @@ pub fn mission_from_curve(
             Ok(u) => {
                 tracing::debug!(
                     "mission variant ({kind:?} at {share} of the limits): {} items, {:.0} m \
-                     flown, {}",
+                     flown ({:.0} m in 3-D), {}",
                     u.mission.items.len(),
                     u.check.flown_length_m,
+                    u.check.flown_length_3d_m,
                     match u.check.problems.first() {
                         None => "passes".to_string(),
                         Some(p) => format!("fails: {}", p.message),
@@ -495,7 +497,7 @@ pub fn mission_from_curve(
         let u = made.remove(b);
         if !u.check.ok() {
             return match failed {
-                Some(f) if f.check.flown_length_m <= u.check.flown_length_m => Ok(f),
+                Some(f) if f.check.flown_length_3d_m <= u.check.flown_length_3d_m => Ok(f),
                 _ => fence_and_rally(t, r, u),
             };
         }
@@ -505,7 +507,7 @@ pub fn mission_from_curve(
         }
         if failed
             .as_ref()
-            .is_none_or(|f| c.check.flown_length_m < f.check.flown_length_m)
+            .is_none_or(|f| c.check.flown_length_3d_m < f.check.flown_length_3d_m)
         {
             failed = Some(c);
         }

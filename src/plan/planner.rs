@@ -27,7 +27,7 @@ use super::cost::{CostParams, CostTerms, evaluate};
 use super::free::{FreeMask, resample_factor};
 use super::graph::{ProjectError, SkeletonGraph, free_components, project_points};
 use super::pso::{self, CurveProblem, PsoParams};
-use super::shortcut::{SightLimits, fit_fillets, fix_departure, pull};
+use super::shortcut::{DepartureRoom, SightLimits, fit_fillets, fix_departure, pull};
 use super::slice::{bottleneck_paths, slice_altitudes_m};
 use super::thinning::zhang_suen;
 use crate::terrain::ElevationGrid;
@@ -602,6 +602,38 @@ fn crop_window(
     })
 }
 
+/// Swarms beyond the cheapest candidates, to repair a cheaper curve that fails by a
+/// little: Deb's rule ranks every infeasible candidate behind every feasible one, so a
+/// way 10 % shorter that turns a few metres too tight at its departure never gets a
+/// swarm while longer feasible ways take them all (everest-17: 65.4 km failing one
+/// curvature sample against 72.3 km passing; OMPL's is 62.1 km).
+pub const REPAIR_SWARMS: usize = 1;
+
+fn repair_picks(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Vec<usize> {
+    let Some(best_feasible) = scored
+        .iter()
+        .filter(|c| c.0.cost.feasible)
+        .map(|c| c.0.cost.j_cost)
+        .min_by(f64::total_cmp)
+    else {
+        return Vec::new();
+    };
+    let mut pool: Vec<usize> = (0..scored.len())
+        .filter(|&i| {
+            let c = &scored[i].0.cost;
+            !c.feasible && c.j_cost < best_feasible && !picked.contains(&i)
+        })
+        .collect();
+    pool.sort_by(|&a, &b| {
+        let (ca, cb) = (&scored[a].0.cost, &scored[b].0.cost);
+        ca.j_res
+            .total_cmp(&cb.j_res)
+            .then(ca.j_cost.total_cmp(&cb.j_cost))
+    });
+    pool.truncate(REPAIR_SWARMS);
+    pool
+}
+
 /// The candidates of one slice: (graph length, skeleton polyline S, D, pixels..., G).
 struct SliceCandidates {
     alt_m: f64,
@@ -847,15 +879,24 @@ fn plan_slices(
             .map(|&(si, ci)| {
                 let s = &found[si];
                 let (len, line) = &s.lines[ci];
-                let mut verts = pull(grid, line, 1, &limits);
-                fix_departure(grid, &mut verts, rho, &limits);
-                fit_fillets(grid, &mut verts, 1, rho, &limits);
+                let pulled = pull(grid, line, 1, &limits);
                 let problem = problem_at(s.alt_m, fine_step);
-                let movable: Vec<f64> = verts[2..verts.len() - 1]
-                    .iter()
-                    .flat_map(|p| p.iter().copied())
-                    .collect();
-                let c = problem.score(&movable);
+                // Both ways of making room for the departure turn, the better kept
+                // (passing first, then cheaper): see `DepartureRoom`.
+                let (c, movable) = [DepartureRoom::FromStart, DepartureRoom::PastD]
+                    .into_iter()
+                    .map(|room| {
+                        let mut verts = pulled.clone();
+                        fix_departure(grid, &mut verts, rho, &limits, room);
+                        fit_fillets(grid, &mut verts, 1, rho, &limits);
+                        let movable: Vec<f64> = verts[2..verts.len() - 1]
+                            .iter()
+                            .flat_map(|p| p.iter().copied())
+                            .collect();
+                        (problem.score(&movable), movable)
+                    })
+                    .min_by(|a, b| a.0.fitness.total_cmp(&b.0.fitness))
+                    .expect("two ways");
                 (
                     Candidate {
                         rank: ci,
@@ -912,12 +953,12 @@ fn plan_slices(
     };
     let base_alt = slices[0];
     let swarms: Vec<Option<usize>> = match req.init {
-        Init::Skeleton => order_idx
-            .iter()
-            .copied()
-            .take(req.optimize_best)
-            .map(Some)
-            .collect(),
+        Init::Skeleton => {
+            let mut picked: Vec<usize> =
+                order_idx.iter().copied().take(req.optimize_best).collect();
+            picked.extend(repair_picks(&scored, &picked));
+            picked.into_iter().map(Some).collect()
+        }
         _ => (0..req.optimize_best).map(|_| None).collect(),
     };
     let done = std::sync::atomic::AtomicUsize::new(0);

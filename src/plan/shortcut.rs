@@ -188,6 +188,23 @@ pub fn fit_fillets(
     }
 }
 
+/// Where [`fix_departure`] puts a turn it moves beyond D.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DepartureRoom {
+    /// Its fillet's tangent measured from S, as if S -> D -> D* were one leg. D is a
+    /// vertex (the curve's second point), so `fit_fillets` usually removes such a
+    /// corner as overlapping D's end of the leg, and the turn goes back to D with its
+    /// fillet shrunk into S -> D: often still within the curvature check, and the
+    /// shortest departure then.
+    FromStart,
+    /// Its fillet's whole tangent on D -> D*, so the corner stays and the fillet keeps
+    /// its radius. Where the shrunk fillet at D turns too tightly, this one passes
+    /// (everest-17: a 675 m fillet shrunk to 423 m, and every candidate that turned
+    /// towards the goal failed the curvature check by a few samples, 10 % shorter
+    /// than the way that passed).
+    PastD,
+}
+
 /// Make the departure flyable: the curve leaves S towards the direction point D, and
 /// when the polyline turns at D more than the leg S -> D leaves room for (the next
 /// vertex far to the side or behind), the turn is moved further along the ray S -> D
@@ -195,7 +212,13 @@ pub fn fit_fillets(
 /// a leg of about two radii between them (corner E to the side of the next vertex),
 /// the way an aircraft turns round after its initial heading. New corners are kept
 /// only when their legs are in sight. `v` is S, D, ..., G.
-pub fn fix_departure(grid: &ElevationGrid, v: &mut Vec<[f64; 3]>, rho_m: f64, l: &SightLimits) {
+pub fn fix_departure(
+    grid: &ElevationGrid,
+    v: &mut Vec<[f64; 3]>,
+    rho_m: f64,
+    l: &SightLimits,
+    room: DepartureRoom,
+) {
     if v.len() < 3 {
         return;
     }
@@ -209,26 +232,48 @@ pub fn fix_departure(grid: &ElevationGrid, v: &mut Vec<[f64; 3]>, rho_m: f64, l:
     let w = [(nx[0] - d[0]) / dn, (nx[1] - d[1]) / dn];
     let theta = (h[0] * w[0] + h[1] * w[1]).clamp(-1.0, 1.0).acos();
     let along = |dist: f64| [s[0] + h[0] * dist, s[1] + h[1] * dist, d[2]];
+    let beyond_d = |tangent_m: f64| match room {
+        DepartureRoom::FromStart => 1.1 * tangent_m,
+        DepartureRoom::PastD => sd + 1.1 * tangent_m,
+    };
     if theta <= std::f64::consts::FRAC_PI_2 {
         let need = 1.1 * rho_m * (0.5 * theta).tan();
         if need <= sd {
             return;
         }
-        let ds = along(need);
-        if in_sight(grid, d, ds, l) && in_sight(grid, ds, nx, l) {
-            v.insert(2, ds);
+        // The nearest corner first, then further on, where the way on to the next
+        // vertex may pass between obstacles that hide it from nearer corners.
+        let first = need.max(beyond_d(rho_m * (0.5 * theta).tan()));
+        for extra_m in [0.0, 0.5 * rho_m, rho_m, 2.0 * rho_m] {
+            let ds = along(first + extra_m);
+            if in_sight(grid, d, ds, l) && in_sight(grid, ds, nx, l) {
+                v.insert(2, ds);
+                return;
+            }
         }
         return;
     }
     // Try the quarter turns towards the next vertex's side first, then the other way;
-    // at D (or one radius on), then further along the ray where the valley may be
-    // wider; with a leg of 2.2 radii, then 1.8 (the fillets then shrink a little).
+    // at D (or, where S -> D is shorter than the turn needs, beyond D as above), then
+    // further along the ray where the valley may be wider; with a leg of 2.2 radii,
+    // then 1.8 (the fillets then shrink a little).
     let toward = if h[0] * w[1] - h[1] * w[0] >= 0.0 {
         1.0
     } else {
         -1.0
     };
-    for reach in [sd.max(1.1 * rho_m), 2.0 * sd, 3.0 * sd] {
+    let first = if sd >= 1.1 * rho_m {
+        sd
+    } else {
+        beyond_d(rho_m).max(1.1 * rho_m)
+    };
+    let mut reaches = vec![first];
+    for r in [2.0 * sd, 3.0 * sd] {
+        if r > first {
+            reaches.push(r);
+        }
+    }
+    for reach in reaches {
         for gap in [2.2, 1.8] {
             for side in [toward, -toward] {
                 let nrm = [-h[1] * side, h[0] * side];
@@ -472,6 +517,58 @@ mod tests {
             "{:?}",
             cps[t1]
         );
+    }
+
+    /// The tightest radius of the curve the planner makes of `v` (fillets of `rho`,
+    /// cubic B-spline), measured on samples `step_m` apart.
+    fn tightest_radius_m(v: &[[f64; 3]], rho: f64, step_m: f64) -> f64 {
+        let c = BSpline::new(fillet_polygon(v, rho), 4).unwrap();
+        let s = c.sample(step_m);
+        let kmax = s
+            .windows(3)
+            .map(|w| menger_curvature(w[0], w[1], w[2]))
+            .fold(0.0, f64::max);
+        1.0 / kmax
+    }
+
+    #[test]
+    fn a_departure_turn_past_a_short_first_leg_keeps_its_radius() {
+        // Open flat ground, 40 km square. The aircraft (turn radius 450 m, fillets at
+        // 1.5 R = 675 m) takes off south towards D 530 m away; the way goes on far to
+        // the east-south-east or north-north-east (80° and 150° turns at D). A turn
+        // of 80° at D needs a 675 tan(40°) = 566 m tangent on S -> D (530 m): its
+        // fillet shrinks into it, and the curve, which starts on the arc, turns far
+        // tighter than the 1.1 R = 495 m it is checked at. Moved beyond D with its
+        // whole tangent on D -> D* (quarter turns for the 150°), the turn keeps its
+        // radius.
+        let g = ElevationGrid::new(0.0, 40_000.0, 100.0, 400, 400, vec![0.0; 400 * 400]);
+        let l = SightLimits {
+            clearance_m: 50.0,
+            margin_m: 0.0,
+            ceiling_amsl_m: 1000.0,
+            floor_amsl_m: 0.0,
+            step_m: 50.0,
+        };
+        let (r, rho) = (450.0, 675.0);
+        let s = [10_000.0, 12_000.0, 500.0];
+        let d = [10_000.0, 11_470.0, 500.0];
+        for turn_deg in [80.0f64, 150.0] {
+            // The next vertex 20 km on, `turn_deg` left of south.
+            let a = (-90.0 + turn_deg).to_radians();
+            let nx = [d[0] + 20_000.0 * a.cos(), d[1] + 20_000.0 * a.sin(), 500.0];
+            let g_pt = [nx[0] + 1000.0 * a.cos(), nx[1] + 1000.0 * a.sin(), 500.0];
+            let mut v = vec![s, d, nx, g_pt];
+            let before = tightest_radius_m(&v, rho, 20.0);
+            assert!(
+                before < 1.1 * r,
+                "{turn_deg}°: the turn at D was {before:.0} m"
+            );
+            fix_departure(&g, &mut v, rho, &l, DepartureRoom::PastD);
+            fit_fillets(&g, &mut v, 1, rho, &l);
+            assert_eq!(v[..2], [s, d]);
+            let after = tightest_radius_m(&v, rho, 20.0);
+            assert!(after >= 1.1 * r, "{turn_deg}°: {after:.0} m, {v:?}");
+        }
     }
 
     #[test]
