@@ -883,20 +883,31 @@ fn plan_slices(
                 let problem = problem_at(s.alt_m, fine_step);
                 // Both ways of making room for the departure turn, the better kept
                 // (passing first, then cheaper): see `DepartureRoom`.
-                let (c, movable) = [DepartureRoom::FromStart, DepartureRoom::PastD]
+                let ways: Vec<Vec<f64>> = [DepartureRoom::FromStart, DepartureRoom::PastD]
                     .into_iter()
                     .map(|room| {
                         let mut verts = pulled.clone();
                         fix_departure(grid, &mut verts, rho, &limits, room);
                         fit_fillets(grid, &mut verts, 1, rho, &limits);
-                        let movable: Vec<f64> = verts[2..verts.len() - 1]
+                        verts[2..verts.len() - 1]
                             .iter()
                             .flat_map(|p| p.iter().copied())
-                            .collect();
-                        (problem.score(&movable), movable)
+                            .collect()
                     })
+                    .collect();
+                // Where the departure needed no corner past D, both ways are one.
+                let (c, movable) = ways
+                    .into_iter()
+                    .fold(Vec::<Vec<f64>>::new(), |mut kept, w| {
+                        if !kept.contains(&w) {
+                            kept.push(w);
+                        }
+                        kept
+                    })
+                    .into_iter()
+                    .map(|m| (problem.score(&m), m))
                     .min_by(|a, b| a.0.fitness.total_cmp(&b.0.fitness))
-                    .expect("two ways");
+                    .expect("at least one way");
                 (
                     Candidate {
                         rank: ci,
