@@ -21,6 +21,17 @@ straight line allows is flown as BIT* finds it (zig-zags with sharp corners: sti
 no turn radius), and the length is a lower bound for a vehicle that cannot climb
 vertically. It runs Informed RRT* (see PLANNERS) and writes ompl_results_climb.json.
 
+With --airplane (fixed wings only), the vehicle is a Dubins airplane (OMPL's
+OwenStateSpace, after Owen, Beard and McLain 2015): it starts above the start on the
+take-off heading (towards the direction point), turns at no less than the spec's turn
+radius, climbs and descends at no more than the smaller of the two limits (helices where
+a straight climb is too short), and reaches the goal on any of 8 headings. OMPL's
+informed sampler has no such space, so BIT* cannot run: RRT* on uniform samples (OMPL
+warns that the space's distance is not symmetric; every motion of the answer is checked
+again). Its length is the fair bound for a fixed wing, as far as RRT* converges in the
+time limit (an estimate from above of the airplane's optimum, not a proof). It writes
+ompl_results_airplane.json.
+
 Lengths are 3-D, in the metric frame's metres. Time to first solution is wall time
 from solve() to OMPL's first solution callback.
 
@@ -52,12 +63,12 @@ import demgrid
 HERE = Path(__file__).resolve().parent
 
 
-def spec_sha256(p: Path) -> str:
+def spec_sha256(p: Path, with_direction: bool = False) -> str:
     """A hash of what the baseline reads from the spec: every line but comments and the
-    direction point (OMPL has no initial heading), so choosing another take-off heading
-    does not make a 10 s solve stale."""
-    keep = [line for line in p.read_text().splitlines()
-            if not re.match(r"\s*(#|direction\s*=)", line)]
+    direction point (OMPL has no initial heading, but the airplane's starts on it), so
+    choosing another take-off heading does not make a 10 s solve stale."""
+    skip = r"\s*#" if with_direction else r"\s*(#|direction\s*=)"
+    keep = [line for line in p.read_text().splitlines() if not re.match(skip, line)]
     return hashlib.sha256("\n".join(keep).encode()).hexdigest()[:16]
 
 
@@ -145,6 +156,9 @@ class Terrain:
                             a[2] + (b[2] - a[2]) * t).all())
 
 
+AIRPLANE_GOAL_HEADINGS = 8
+
+
 def climb_limits_deg(spec: dict) -> tuple[float, float]:
     """The spec's climb and descent limits, else mavplan's defaults for its vehicle."""
     multirotor = spec.get("vehicle", "fixed-wing") == "multirotor"
@@ -156,11 +170,13 @@ def climb_limits_deg(spec: dict) -> tuple[float, float]:
 # inside solve() past any time limit (exploradores-17, RNG seed 1: a first solution
 # after 43 000 samples, then no return), so the climb-limited baseline uses Informed
 # RRT*, which stops on time.
-PLANNERS = {"bitstar": og.BITstar, "informed-rrtstar": og.InformedRRTstar}
+PLANNERS = {"bitstar": og.BITstar, "informed-rrtstar": og.InformedRRTstar,
+            "rrtstar": og.RRTstar}
 
 
 def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float,
-          climb_limits: bool = False, planner_name: str = "bitstar") -> dict:
+          climb_limits: bool = False, planner_name: str = "bitstar",
+          airplane: bool = False) -> dict:
     spec = tomllib.loads(spec_path.read_text())
     name = dem_name_of(spec_path, spec)
     grid = demgrid.load(name)
@@ -178,7 +194,14 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     ground = grid.sample(sg[:, 0], sg[:, 1])
     start_z = float(ground[0]) + takeoff_agl_m(spec)
 
-    space = ob.RealVectorStateSpace(3)
+    if airplane:
+        # The Dubins airplane (Owen, Beard and McLain 2015): turns at no less than the
+        # turn radius, climbs and descends at no more than the limit (one pitch limit:
+        # the smaller of the two), in a helix where a straight climb is too short.
+        limits = climb_limits_deg(spec)
+        space = ob.OwenStateSpace(float(spec["turn_radius"]), math.radians(min(limits)))
+    else:
+        space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
     rows, cols = grid.h.shape
     lo = [grid.x0, grid.y0 - rows * grid.cell_m, float(np.nanmin(grid.h)) + clearance]
@@ -194,14 +217,17 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
         def checkMotion(self, a, b, *rest):
             return terrain.motion_ok(a, b)
 
-    motion = Motion(si)
+    # The airplane's motions are Dubins-airplane curves: OMPL's own validator checks
+    # states along them at the resolution below (Python's one, given OMPL's states
+    # through the base class, crashed in interpolate).
+    motion = ob.OwenMotionValidator(si) if airplane else Motion(si)
     si.setMotionValidator(motion)
     # Also for OMPL's own interpolating checks (path simplification, if ever used).
-    extent = math.dist(lo, hi)
+    extent = space.getMaximumExtent() if airplane else math.dist(lo, hi)
     si.setStateValidityCheckingResolution(terrain.step / extent)
     si.setup()
 
-    result = dict(spec=spec_path.name, spec_sha256=spec_sha256(spec_path), dem=name, time_limit_s=time_limit_s, seed=seed,
+    result = dict(spec=spec_path.name, spec_sha256=spec_sha256(spec_path, airplane), dem=name, time_limit_s=time_limit_s, seed=seed,
                   lateral_margin_m=lateral_margin, climb_limits_deg=limits,
                   planner=planner_name,
                   solved=False, length_m=None,
@@ -209,6 +235,11 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     start = space.allocState()
     for i, v in enumerate((sg[0, 0], sg[0, 1], start_z)):
         start[i] = float(v)
+    if airplane:
+        # On the take-off heading, towards the direction point (the mission's
+        # take-off line), as mavplan's flight starts.
+        d = grid.from_wgs84(np.array([lonlat("direction")]))[0]
+        start.setYaw(math.atan2(d[1] - sg[0, 1], d[0] - sg[0, 0]))
     if not terrain.state_ok(start):
         result["error"] = "start state invalid"
         return result
@@ -216,12 +247,17 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     z = float(ground[1]) + clearance
     n_goals = 0
     while z <= ceiling + 1e-9:
-        g = space.allocState()
-        for i, v in enumerate((sg[1, 0], sg[1, 1], z)):
-            g[i] = float(v)
-        if terrain.state_ok(g):
-            goal.addState(g)
-            n_goals += 1
+        # The airplane arrives on any heading (the mission ends circling the goal):
+        # eight of them.
+        for k in range(AIRPLANE_GOAL_HEADINGS if airplane else 1):
+            g = space.allocState()
+            for i, v in enumerate((sg[1, 0], sg[1, 1], z)):
+                g[i] = float(v)
+            if airplane:
+                g.setYaw(-math.pi + 2 * math.pi * k / AIRPLANE_GOAL_HEADINGS)
+            if terrain.state_ok(g):
+                goal.addState(g)
+                n_goals += 1
         z += clearance / 2
     if n_goals == 0:
         result["error"] = "no valid goal state"
@@ -231,6 +267,10 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     pdef.setGoal(goal)
     pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
     planner = PLANNERS[planner_name](si)
+    if airplane:
+        # OMPL's informed sampler knows no Dubins-airplane space (BIT* cannot run
+        # without it): RRT* on uniform samples.
+        planner.setInformedSampling(False)
     planner.setProblemDefinition(pdef)
     planner.setup()
     # Time to first solution: the termination condition, which BIT* polls every
@@ -264,6 +304,25 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
         def valid(ps):
             return all(terrain.motion_ok(a, b) for a, b in zip(ps, ps[1:]))
 
+        if airplane:
+            # The states are joined by Dubins-airplane curves, not lines: the path's
+            # own motions, checked as the planner checked them, and its curve drawn.
+            states = [path.getState(i) for i in range(path.getStateCount())]
+            if not all(si.checkMotion(a, b) for a, b in zip(states, states[1:])):
+                path = raw
+                states = [path.getState(i) for i in range(path.getStateCount())]
+                result["simplified_path_failed_recheck"] = True
+            drawn = og.PathGeometric(path)
+            drawn.interpolate(max(2, int(path.length() / 50.0)))
+            pts = points(drawn)
+            result.update(solved=True, length_m=round(path.length(), 1),
+                          bitstar_length_m=round(bitstar_len, 1),
+                          first_solution_s=None if first[0] is None else round(first[0], 4),
+                          vertices=path.getStateCount(), turn_radius_m=float(spec["turn_radius"]),
+                          max_pitch_deg=min(limits),
+                          path_xyz=[[round(v, 1) for v in p] for p in pts])
+            return result
+
         pts = points(path)
         # Re-check the answer with our own motion check: the simplifier splits motions
         # it checked whole, and the pieces are sampled at other points, so one can
@@ -290,18 +349,28 @@ def main() -> None:
                     help="m; 0 = the issue's definition (ground under the point)")
     ap.add_argument("--climb-limits", action="store_true",
                     help="motions climb and descend within the vehicle's limits")
+    ap.add_argument("--airplane", action="store_true",
+                    help="fixed wings only: the Dubins airplane (OMPL's OwenStateSpace) "
+                         "from the take-off heading, turning at the turn radius and "
+                         "climbing within the limit; RRT*")
     ap.add_argument("--planner", choices=sorted(PLANNERS), default=None,
-                    help="default bitstar, or informed-rrtstar with --climb-limits")
+                    help="default bitstar, informed-rrtstar with --climb-limits, rrtstar "
+                         "with --airplane")
     ap.add_argument("--out", type=Path, default=None,
                     help="default ompl_results.json, or ompl_results_climb.json with "
                          "--climb-limits")
     args = ap.parse_args()
     if args.planner is None:
-        args.planner = "informed-rrtstar" if args.climb_limits else "bitstar"
+        args.planner = ("rrtstar" if args.airplane
+                        else "informed-rrtstar" if args.climb_limits else "bitstar")
     if args.out is None:
-        args.out = HERE / ("ompl_results_climb.json" if args.climb_limits
+        args.out = HERE / ("ompl_results_airplane.json" if args.airplane
+                           else "ompl_results_climb.json" if args.climb_limits
                            else "ompl_results.json")
     specs = args.specs or sorted((HERE / "missions").glob("*.toml"))
+    if args.airplane:
+        specs = [p for p in specs
+                 if tomllib.loads(p.read_text()).get("vehicle", "fixed-wing") == "fixed-wing"]
     ou.setLogLevel(ou.LOG_WARN)
     ou.RNG.setSeed(args.seed)  # once, before any sampling (OMPL refuses it later)
     # Missions already in --out at the same settings, from the same spec text, are kept
@@ -319,11 +388,11 @@ def main() -> None:
         r = done.get(p.name)
         if not (r and r["time_limit_s"] == args.time_limit and r["seed"] == args.seed
                 and r["lateral_margin_m"] == args.lateral_margin
-                and bool(r.get("climb_limits_deg")) == args.climb_limits
+                and bool(r.get("climb_limits_deg")) == (args.climb_limits or args.airplane)
                 and r.get("planner", "bitstar") == args.planner
-                and r.get("spec_sha256") == spec_sha256(p)):
+                and r.get("spec_sha256") == spec_sha256(p, args.airplane)):
             r = solve(p, args.time_limit, args.seed, args.lateral_margin, args.climb_limits,
-                      args.planner)
+                      args.planner, args.airplane)
         results.append(r)
         print(f"{p.name}: solved={r['solved']} length_m={r['length_m']} "
               f"first={r['first_solution_s']}", flush=True)
@@ -332,7 +401,11 @@ def main() -> None:
             ompl="2.0.1", planner=f"{args.planner} (defaults)", objective="path length",
             validity="z >= bilinear terrain + clearance, z <= ceiling; voids/outside invalid"
                      + ("; motions within the climb and descent limits" if args.climb_limits
-                        else ""),
+                        else "")
+                     + ("; Dubins-airplane motions (OwenStateSpace: the turn radius, the "
+                        "smaller of the climb and descent limits as the pitch limit) from "
+                        "the take-off heading, to the goal on any of 8 headings"
+                        if args.airplane else ""),
             motion_step="half a DEM cell", results=sorted(
                 ({**done, **{r["spec"]: r for r in results}}).values(),
                 key=lambda r: r["spec"]))

@@ -103,6 +103,9 @@ def main() -> None:
     ap.add_argument("--ompl-climb", type=Path, default=HERE / "ompl_results_climb.json",
                     help="the climb-limited baseline (ompl_baseline.py --climb-limits), "
                          "for the fixed wings' second ratio")
+    ap.add_argument("--ompl-airplane", type=Path, default=HERE / "ompl_results_airplane.json",
+                    help="the Dubins-airplane baseline (ompl_baseline.py --airplane), for "
+                         "the fixed wings' third ratio")
     ap.add_argument("--merge", nargs="+", type=Path, metavar="RUNS_JSON",
                     help="plan nothing: summarize these runs files under --label, a later "
                          "file's run replacing an earlier one of the same spec, variant, "
@@ -218,7 +221,8 @@ def main() -> None:
         dict(label=args.label, commit=version, bin=str(args.bin), seeds=args.seeds,
              command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]),
              load_average=os.getloadavg(), runs=runs), indent=1) + "\n")
-    summary = summarize(runs, ompl, [s.name for s in specs], load_climb(args))
+    summary = summarize(runs, ompl, [s.name for s in specs], load_climb(args),
+                        load_solved(args.ompl_airplane))
     summary.update(label=args.label, commit=version,
                    command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]))
     write_summary(results_dir, args.label, summary)
@@ -248,7 +252,7 @@ def merge(args) -> None:
     runs = list(by_key.values())
     specs = sorted({r["spec"] for r in runs})
     command = "python3 benches/corpus/run.py " + " ".join(sys.argv[1:])
-    summary = summarize(runs, ompl, specs, load_climb(args))
+    summary = summarize(runs, ompl, specs, load_climb(args), load_solved(args.ompl_airplane))
     summary.update(label=args.label, commit=", ".join(str(s["commit"]) for s in sources),
                    command=command, merged_from=sources)
     write_summary(HERE / "results", args.label, summary)
@@ -256,15 +260,20 @@ def merge(args) -> None:
 
 def load_climb(args) -> dict:
     """The climb-limited baseline's solved missions by spec name, {} when absent."""
-    if not args.ompl_climb.exists():
+    return load_solved(args.ompl_climb)
+
+
+def load_solved(path: Path) -> dict:
+    """A baseline file's solved missions by spec name, {} when the file is absent."""
+    if not path.exists():
         return {}
-    return {r["spec"]: r for r in json.loads(args.ompl_climb.read_text())["results"]
-            if r.get("solved")}
+    return {r["spec"]: r for r in json.loads(path.read_text())["results"] if r.get("solved")}
 
 
 def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
-              ompl_climb: dict | None = None) -> dict:
+              ompl_climb: dict | None = None, ompl_airplane: dict | None = None) -> dict:
     ompl_climb = ompl_climb or {}
+    ompl_airplane = ompl_airplane or {}
     plan_runs = [r for r in runs if r["variant"] in ("skeleton_alt", "auto")]
     solved = {s for s in spec_names if ompl.get(s, {}).get("solved")}
     out: dict = dict(missions=len(spec_names), ompl_solved=len(solved),
@@ -290,6 +299,12 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
         # Against the baseline that climbs within the limits too (fixed wings).
         ratios_fw_climb = [r["check"]["length_m"] / ompl_climb[r["spec"]]["length_m"]
                            for r in passing if r["dem"] in fixed and r["spec"] in ompl_climb]
+        # Against the Dubins airplane: the turn radius, the take-off heading and the
+        # climb limit (fixed wings; RRT*'s answer in its time limit, so an estimate
+        # from above of that bound).
+        ratios_fw_airplane = [r["check"]["length_m"] / ompl_airplane[r["spec"]]["length_m"]
+                              for r in passing
+                              if r["dem"] in fixed and r["spec"] in ompl_airplane]
         # Every run against its own vehicle's fair bound: climb-limited for a fixed
         # wing, the plain baseline for a multirotor (which climbs vertically).
         ratios_fair = ratios_mr + ratios_fw_climb
@@ -329,6 +344,10 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
             length_ratio_median_fixed_wing_climb=pct(ratios_fw_climb, 50),
             length_ratio_p95_fixed_wing_climb=pct(ratios_fw_climb, 95),
             length_ratio_fixed_wing_climb_n=len(ratios_fw_climb),
+            length_ratio_median_fixed_wing_airplane=pct(ratios_fw_airplane, 50),
+            length_ratio_p95_fixed_wing_airplane=pct(ratios_fw_airplane, 95),
+            length_ratio_fixed_wing_airplane_n=len(ratios_fw_airplane),
+            fixed_wing_shorter_than_airplane=sum(x < 1.0 for x in ratios_fw_airplane),
             length_ratio_median_fair=pct(ratios_fair, 50) if fair_complete else None,
             length_ratio_p95_fair=pct(ratios_fair, 95) if fair_complete else None,
             min_margin_m=min(margins) if margins else None,
@@ -400,6 +419,12 @@ def markdown(s: dict) -> str:
     row("length / climb-limited OMPL, median, fixed wing", "length_ratio_median_fixed_wing_climb")
     row("length / climb-limited OMPL, 95th percentile, fixed wing",
         "length_ratio_p95_fixed_wing_climb")
+    row("length / Dubins-airplane OMPL (turn radius, take-off heading, climb limit), "
+        "median, fixed wing", "length_ratio_median_fixed_wing_airplane")
+    row("length / Dubins-airplane OMPL, 95th percentile, fixed wing",
+        "length_ratio_p95_fixed_wing_airplane")
+    row("fixed-wing runs shorter than the Dubins-airplane OMPL (its RRT* not converged)",
+        "fixed_wing_shorter_than_airplane", "{}")
     row("length / each vehicle's bound (climb-limited for fixed wings), median",
         "length_ratio_median_fair")
     row("length / each vehicle's bound, 95th percentile", "length_ratio_p95_fair")

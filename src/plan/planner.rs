@@ -604,9 +604,9 @@ fn crop_window(
 
 /// Swarms beyond the cheapest candidates, to repair a cheaper curve that fails by a
 /// little: Deb's rule ranks every infeasible candidate behind every feasible one, so a
-/// way 10 % shorter that turns a few metres too tight at its departure never gets a
-/// swarm while longer feasible ways take them all (everest-17: 65.4 km failing one
-/// curvature sample against 72.3 km passing; OMPL's is 62.1 km).
+/// shorter way that turns a few metres too tight somewhere never gets a swarm while
+/// longer feasible ways take them all. (exploradores-08 flies the repair swarm's
+/// curve: 1.23 to 1.17 of OMPL's length on seed 1.)
 pub const REPAIR_SWARMS: usize = 1;
 
 fn repair_picks(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Vec<usize> {
