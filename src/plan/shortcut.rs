@@ -199,9 +199,9 @@ pub enum DepartureRoom {
     FromStart,
     /// Its fillet's whole tangent on D -> D*, so the corner stays and the fillet keeps
     /// its radius. Where the shrunk fillet at D turns too tightly, this one passes
-    /// (everest-17: a 675 m fillet shrunk to 423 m, and every candidate that turned
-    /// towards the goal failed the curvature check by a few samples, 10 % shorter
-    /// than the way that passed).
+    /// (everest-17: every candidate that turned towards the goal, 10 % shorter than
+    /// the way that passed, turned at 424-490 m near its start against the 495 m the
+    /// curve is checked at).
     PastD,
 }
 
