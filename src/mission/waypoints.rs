@@ -561,23 +561,18 @@ pub fn cap_by_lowest_profile(
         let last = need.len() - 1;
         need[last] = need[last].max(g);
     }
-    // Whether the step from point i to i + 1 lies in a turn's level stretch.
-    let turn_at: Vec<f64> = pts
+    // Whether the step from point i to i + 1 lies in a turn's level stretch: each
+    // turn's waypoint (where along the path) and how far either side it is level.
+    let level_zones: Vec<(f64, f64)> = pts
         .iter()
         .filter_map(|p| p.2.map(|k| (p.0, level_m[k])))
         .filter(|&(_, l)| l > 0.0)
-        .map(|(sk, _)| sk)
-        .collect();
-    let stretch: Vec<f64> = (0..n_wp)
-        .filter(|&k| level_m[k] > 0.0)
-        .map(|k| level_m[k])
         .collect();
     let level = |i: usize| {
         let (a, b) = (pts[i].0, pts[i + 1].0);
-        turn_at
+        level_zones
             .iter()
-            .zip(&stretch)
-            .any(|(&c, &l)| a < c + l - 1e-9 && b > c - l + 1e-9)
+            .any(|&(c, l)| a < c + l - 1e-9 && b > c - l + 1e-9)
     };
     // 2. The lowest altitudes the limits let the aircraft fly.
     let (up, down) = (climb_deg.to_radians().tan(), descent_deg.to_radians().tan());
