@@ -711,51 +711,48 @@ impl Flight {
 
     /// The horizontal length flown (loiter circles at the end not counted).
     pub fn length_m(&self) -> f64 {
-        self.pieces
-            .iter()
-            .map(|p| match p {
-                Piece::Route { first, last } => self.route_path(*first, *last).flown_length_m(),
-                Piece::Line { a, b, .. } => (b[0] - a[0]).hypot(b[1] - a[1]),
-                Piece::Helix { helix, .. } => helix.length_m(),
-                Piece::Vertical { .. } | Piece::Loiter { .. } => 0.0,
-            })
-            .sum()
+        self.lengths_m().0
     }
 
     /// The length flown in 3-D, with every climb and descent, as an airspeed times a
-    /// time measures it (loiter circles at the end not counted). In the terrain frame,
-    /// whose altitudes are above the ground, only the vertical pieces add their height.
+    /// time measures it (loiter circles at the end not counted).
     pub fn length_3d_m(&self) -> f64 {
+        self.lengths_m().1
+    }
+
+    /// The horizontal and the 3-D length flown, from one pass over the pieces (each
+    /// route piece's path, with its turns fitted, is built once). In the terrain frame,
+    /// whose altitudes are above the ground, the 3-D length adds only the vertical
+    /// pieces' heights.
+    pub fn lengths_m(&self) -> (f64, f64) {
         let amsl = self.mode == AltMode::Amsl;
         self.pieces
             .iter()
             .map(|p| match p {
                 Piece::Route { first, last } => {
                     let path = self.route_path(*first, *last);
-                    if amsl {
-                        path.flown_length_3d_m()
-                    } else {
-                        path.flown_length_m()
-                    }
+                    let h = path.flown_length_m();
+                    (h, if amsl { path.flown_length_3d_m() } else { h })
                 }
                 Piece::Line { a, b, agl, .. } => {
                     let h = (b[0] - a[0]).hypot(b[1] - a[1]);
-                    if *agl { h } else { h.hypot(b[2] - a[2]) }
+                    (h, if *agl { h } else { h.hypot(b[2] - a[2]) })
                 }
                 Piece::Helix { helix, .. } => {
                     let l = helix.length_m();
-                    if helix.agl {
+                    // The altitude changes over the first `change_len_m` of arc.
+                    let c = helix.change_len_m.min(l);
+                    let l3 = if helix.agl {
                         l
                     } else {
-                        // The altitude changes over the first `change_len_m` of arc.
-                        let c = helix.change_len_m.min(l);
                         c.hypot(helix.alt1_m - helix.alt0_m) + (l - c)
-                    }
+                    };
+                    (l, l3)
                 }
-                Piece::Vertical { alt0_m, alt1_m, .. } => (alt1_m - alt0_m).abs(),
-                Piece::Loiter { .. } => 0.0,
+                Piece::Vertical { alt0_m, alt1_m, .. } => (0.0, (alt1_m - alt0_m).abs()),
+                Piece::Loiter { .. } => (0.0, 0.0),
             })
-            .sum()
+            .fold((0.0, 0.0), |(h, l3), (dh, dl3)| (h + dh, l3 + dl3))
     }
 
     /// The flown path to draw, as `[x, y, altitude AMSL]` about `step_m` apart, in

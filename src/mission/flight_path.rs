@@ -198,14 +198,7 @@ impl FlightPath {
     /// Total horizontal length of the flown path (legs shortened by the arcs, plus the
     /// arcs), in metres.
     pub fn flown_length_m(&self) -> f64 {
-        let mut l: f64 = self.leg_len_m.iter().sum();
-        for t in &self.turns {
-            if t.fits {
-                let theta = t.angle_deg.to_radians();
-                l += t.radius_m * theta - 2.0 * t.tangent_m;
-            }
-        }
-        l
+        self.flown_length_by(|_| 1.0)
     }
 
     /// The length flown along the legs and turns with their climbs and descents:
@@ -213,25 +206,28 @@ impl FlightPath {
     /// the legs beside it (altitudes change linearly along the polyline). Meaningful
     /// where the altitudes are AMSL.
     pub fn flown_length_3d_m(&self) -> f64 {
-        let secant: Vec<f64> = (0..self.leg_len_m.len())
-            .map(|k| {
-                let (h, dz) = (
-                    self.leg_len_m[k],
-                    self.points[k + 1].alt_m - self.points[k].alt_m,
-                );
-                if h > 0.0 { h.hypot(dz) / h } else { 1.0 }
-            })
-            .collect();
-        let mut l: f64 = self.leg_len_m.iter().zip(&secant).map(|(h, f)| h * f).sum();
+        let dz = |k: usize| self.points[k + 1].alt_m - self.points[k].alt_m;
+        let secant = |k: usize| {
+            let h = self.leg_len_m[k];
+            if h > 0.0 { h.hypot(dz(k)) / h } else { 1.0 }
+        };
         // A leg of no length still climbs (a waypoint stacked on another).
-        for k in 0..self.leg_len_m.len() {
-            if self.leg_len_m[k] <= 0.0 {
-                l += (self.points[k + 1].alt_m - self.points[k].alt_m).abs();
-            }
-        }
+        let stacked: f64 = (0..self.leg_len_m.len())
+            .filter(|&k| self.leg_len_m[k] <= 0.0)
+            .map(|k| dz(k).abs())
+            .sum();
+        self.flown_length_by(secant) + stacked
+    }
+
+    /// The flown length with each leg's horizontal length times `per_leg(k)`, and each
+    /// arc's times the mean of its two legs'.
+    fn flown_length_by(&self, per_leg: impl Fn(usize) -> f64) -> f64 {
+        let mut l: f64 = (0..self.leg_len_m.len())
+            .map(|k| self.leg_len_m[k] * per_leg(k))
+            .sum();
         for t in &self.turns {
             if t.fits {
-                let f = 0.5 * (secant[t.waypoint - 1] + secant[t.waypoint]);
+                let f = 0.5 * (per_leg(t.waypoint - 1) + per_leg(t.waypoint));
                 let theta = t.angle_deg.to_radians();
                 l += (t.radius_m * theta - 2.0 * t.tangent_m) * f;
             }

@@ -246,14 +246,15 @@ pub fn check_mission_with(
         });
     }
     problems.extend(fence_rally);
+    let (flown_length_m, flown_length_3d_m) = flight.lengths_m();
     Ok(MissionCheck {
         clearance_m: limits.clearance_m,
         turn_radius_m: settings.turn_radius_m,
         min_clearance_m: report.min_clearance_m,
         min_clearance_at: to_geo(report.min_clearance_at_m)?,
         max_alt_amsl_m: report.max_alt_amsl_m,
-        flown_length_m: flight.length_m(),
-        flown_length_3d_m: flight.length_3d_m(),
+        flown_length_m,
+        flown_length_3d_m,
         parts,
         problems,
         notes: flight.notes,

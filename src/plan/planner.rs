@@ -882,30 +882,27 @@ fn plan_slices(
                 let pulled = pull(grid, line, 1, &limits);
                 let problem = problem_at(s.alt_m, fine_step);
                 // Both ways of making room for the departure turn, the better kept
-                // (passing first, then cheaper): see `DepartureRoom`.
-                let ways: Vec<Vec<f64>> = [DepartureRoom::FromStart, DepartureRoom::PastD]
+                // (passing first, then cheaper): see `DepartureRoom`. Where the
+                // departure needs no corner past D the two are one, fitted and scored
+                // once.
+                let mut departures: Vec<Vec<[f64; 3]>> = Vec::with_capacity(2);
+                for room in [DepartureRoom::FromStart, DepartureRoom::PastD] {
+                    let mut verts = pulled.clone();
+                    fix_departure(grid, &mut verts, rho, &limits, room);
+                    if !departures.contains(&verts) {
+                        departures.push(verts);
+                    }
+                }
+                let (c, movable) = departures
                     .into_iter()
-                    .map(|room| {
-                        let mut verts = pulled.clone();
-                        fix_departure(grid, &mut verts, rho, &limits, room);
+                    .map(|mut verts| {
                         fit_fillets(grid, &mut verts, 1, rho, &limits);
-                        verts[2..verts.len() - 1]
+                        let movable: Vec<f64> = verts[2..verts.len() - 1]
                             .iter()
                             .flat_map(|p| p.iter().copied())
-                            .collect()
+                            .collect();
+                        (problem.score(&movable), movable)
                     })
-                    .collect();
-                // Where the departure needed no corner past D, both ways are one.
-                let (c, movable) = ways
-                    .into_iter()
-                    .fold(Vec::<Vec<f64>>::new(), |mut kept, w| {
-                        if !kept.contains(&w) {
-                            kept.push(w);
-                        }
-                        kept
-                    })
-                    .into_iter()
-                    .map(|m| (problem.score(&m), m))
                     .min_by(|a, b| a.0.fitness.total_cmp(&b.0.fitness))
                     .expect("at least one way");
                 (

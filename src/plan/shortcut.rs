@@ -237,13 +237,13 @@ pub fn fix_departure(
         DepartureRoom::PastD => sd + 1.1 * tangent_m,
     };
     if theta <= std::f64::consts::FRAC_PI_2 {
-        let need = 1.1 * rho_m * (0.5 * theta).tan();
-        if need <= sd {
+        let tangent_m = rho_m * (0.5 * theta).tan();
+        if 1.1 * tangent_m <= sd {
             return;
         }
         // The nearest corner first, then further on, where the way on to the next
         // vertex may pass between obstacles that hide it from nearer corners.
-        let first = need.max(beyond_d(rho_m * (0.5 * theta).tan()));
+        let first = beyond_d(tangent_m);
         for extra_m in [0.0, 0.5 * rho_m, rho_m, 2.0 * rho_m] {
             let ds = along(first + extra_m);
             if in_sight(grid, d, ds, l) && in_sight(grid, ds, nx, l) {
@@ -265,7 +265,7 @@ pub fn fix_departure(
     let first = if sd >= 1.1 * rho_m {
         sd
     } else {
-        beyond_d(rho_m).max(1.1 * rho_m)
+        beyond_d(rho_m)
     };
     let mut reaches = vec![first];
     for r in [2.0 * sd, 3.0 * sd] {
