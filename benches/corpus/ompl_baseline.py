@@ -301,41 +301,37 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
         def points(p):
             return [[p.getState(i)[k] for k in range(3)] for i in range(p.getStateCount())]
 
-        def valid(ps):
+        def valid(p) -> bool:
+            # An airplane's states are joined by Dubins-airplane curves, checked as
+            # the planner checked them; the others' by straight lines, with our own
+            # motion check.
+            if airplane:
+                states = [p.getState(i) for i in range(p.getStateCount())]
+                return all(si.checkMotion(a, b) for a, b in zip(states, states[1:]))
+            ps = points(p)
             return all(terrain.motion_ok(a, b) for a, b in zip(ps, ps[1:]))
 
+        # Re-check the answer: the simplifier splits motions it checked whole, and the
+        # pieces are sampled at other points, so one can fail by a hair (seen once with
+        # the climb limits). Then the planner's own path, whose motions were checked
+        # as they are, is the answer.
+        if not valid(path):
+            path = raw
+            result["simplified_path_failed_recheck"] = True
+        assert valid(path)
+        vertices = path.getStateCount()
         if airplane:
-            # The states are joined by Dubins-airplane curves, not lines: the path's
-            # own motions, checked as the planner checked them, and its curve drawn.
-            states = [path.getState(i) for i in range(path.getStateCount())]
-            if not all(si.checkMotion(a, b) for a, b in zip(states, states[1:])):
-                path = raw
-                states = [path.getState(i) for i in range(path.getStateCount())]
-                result["simplified_path_failed_recheck"] = True
+            # The curve between the states, drawn about 50 m apart.
             drawn = og.PathGeometric(path)
             drawn.interpolate(max(2, int(path.length() / 50.0)))
             pts = points(drawn)
-            result.update(solved=True, length_m=round(path.length(), 1),
-                          bitstar_length_m=round(bitstar_len, 1),
-                          first_solution_s=None if first[0] is None else round(first[0], 4),
-                          vertices=path.getStateCount(), turn_radius_m=float(spec["turn_radius"]),
-                          max_pitch_deg=min(limits),
-                          path_xyz=[[round(v, 1) for v in p] for p in pts])
-            return result
-
-        pts = points(path)
-        # Re-check the answer with our own motion check: the simplifier splits motions
-        # it checked whole, and the pieces are sampled at other points, so one can
-        # fail by a hair (seen once with the climb limits). Then the planner's own
-        # path, whose motions were checked as they are, is the answer.
-        if not valid(pts):
-            path, pts = raw, points(raw)
-            result["simplified_path_failed_recheck"] = True
-        assert valid(pts)
+            result.update(turn_radius_m=float(spec["turn_radius"]), max_pitch_deg=min(limits))
+        else:
+            pts = points(path)
         result.update(solved=True, length_m=round(path.length(), 1),
                       bitstar_length_m=round(bitstar_len, 1),
                       first_solution_s=None if first[0] is None else round(first[0], 4),
-                      vertices=len(pts),
+                      vertices=vertices,
                       path_xyz=[[round(v, 1) for v in p] for p in pts])
     return result
 

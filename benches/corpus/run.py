@@ -221,7 +221,7 @@ def main() -> None:
         dict(label=args.label, commit=version, bin=str(args.bin), seeds=args.seeds,
              command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]),
              load_average=os.getloadavg(), runs=runs), indent=1) + "\n")
-    summary = summarize(runs, ompl, [s.name for s in specs], load_climb(args),
+    summary = summarize(runs, ompl, [s.name for s in specs], load_solved(args.ompl_climb),
                         load_solved(args.ompl_airplane))
     summary.update(label=args.label, commit=version,
                    command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]))
@@ -252,15 +252,10 @@ def merge(args) -> None:
     runs = list(by_key.values())
     specs = sorted({r["spec"] for r in runs})
     command = "python3 benches/corpus/run.py " + " ".join(sys.argv[1:])
-    summary = summarize(runs, ompl, specs, load_climb(args), load_solved(args.ompl_airplane))
+    summary = summarize(runs, ompl, specs, load_solved(args.ompl_climb), load_solved(args.ompl_airplane))
     summary.update(label=args.label, commit=", ".join(str(s["commit"]) for s in sources),
                    command=command, merged_from=sources)
     write_summary(HERE / "results", args.label, summary)
-
-
-def load_climb(args) -> dict:
-    """The climb-limited baseline's solved missions by spec name, {} when absent."""
-    return load_solved(args.ompl_climb)
 
 
 def load_solved(path: Path) -> dict:
