@@ -98,13 +98,14 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
     let mut max_alt = f64::NEG_INFINITY;
     let mut min_alt = f64::INFINITY;
     for (j, s) in samples.iter().enumerate() {
-        let agl = match grid.elevation_m(s[0], s[1]) {
+        let ground = grid.elevation_m(s[0], s[1]);
+        let agl = match ground {
             Ok(g) => s[2] - g,
             Err(_) => f64::NEG_INFINITY,
         };
         // Clearance against the highest ground across the corridor (unknown ground in
         // it is as bad as ground at the aircraft's own height).
-        let corridor_agl = if p.lateral_margin_m > 0.0 && agl.is_finite() {
+        let corridor_agl = if let (true, Ok(centre)) = (p.lateral_margin_m > 0.0, ground) {
             let (a, b) = (samples[j.saturating_sub(1)], samples[(j + 1).min(ns - 1)]);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let l = dx.hypot(dy);
@@ -113,7 +114,7 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
             } else {
                 [1.0, 0.0]
             };
-            match grid.corridor_max_m(s[0], s[1], dir, p.lateral_margin_m) {
+            match grid.corridor_max_around_m(s[0], s[1], dir, p.lateral_margin_m, centre) {
                 Ok(g) => s[2] - g,
                 Err(_) => f64::NEG_INFINITY,
             }

@@ -48,7 +48,7 @@ pub fn in_sight(grid: &ElevationGrid, a: [f64; 3], b: [f64; 3], l: &SightLimits)
     let clear = |k: usize| {
         let u = k as f64 / n as f64;
         let (x, y, z) = (a[0] + u * dx, a[1] + u * dy, a[2] + u * (b[2] - a[2]));
-        matches!(grid.corridor_max_m(x, y, dir, l.margin_m), Ok(g) if z - g >= l.clearance_m)
+        grid.corridor_clears_m(x, y, dir, l.margin_m, z, l.clearance_m)
     };
     // Every fourth probe first: most legs the search tries are out of sight, and a
     // coarse pass finds the ground in the way sooner; a leg in sight costs the same.

@@ -93,7 +93,7 @@ impl Raster {
 
     /// [`Raster::bilinear`] at continuous pixel coordinates (see [`Raster::to_pixel`]).
     pub fn bilinear_px(&self, u: f64, v: f64) -> Result<f64, NoHeight> {
-        if !(u >= 0.0 && v >= 0.0 && u <= self.width as f64 && v <= self.height as f64) {
+        if !(u >= 0.0 && v >= 0.0 && u <= exact_f64(self.width) && v <= exact_f64(self.height)) {
             return Err(NoHeight::Outside);
         }
         let (c0, tx) = axis_cell(u, self.width);
@@ -198,13 +198,20 @@ impl Raster {
         }
         ts.sort_by(f64::total_cmp);
         let mut hi = at(0.0)?;
+        // Each piece starts where the last one ended: its value there is read once.
+        let mut end: Option<(f64, f64)> = None;
         for w in ts.windows(2) {
             let (t0, t1) = (w[0], w[1]);
             if t1 - t0 < 1e-15 {
                 continue;
             }
             let tm = 0.5 * (t0 + t1);
-            let (f0, fm, f1) = (at(t0)?, at(tm)?, at(t1)?);
+            let f0 = match end {
+                Some((t, f)) if t == t0 => f,
+                _ => at(t0)?,
+            };
+            let (fm, f1) = (at(tm)?, at(t1)?);
+            end = Some((t1, f1));
             hi = hi.max(f0).max(fm).max(f1);
             // The piece is the quadratic through the three values; a concave one may
             // peak between them.
@@ -260,11 +267,20 @@ fn axis_cell(u: f64, n: usize) -> (usize, f64) {
     if n == 1 {
         return (0, 0.0);
     }
-    let f = (u - 0.5).clamp(0.0, (n - 1) as f64);
+    let f = (u - 0.5).clamp(0.0, exact_f64(n - 1));
     // f >= 0, so truncation is the floor (and no call into libm's floor, which the
     // baseline x86-64 target has no instruction for: this is the planner's hot loop).
-    let i = (f as usize).min(n - 2);
-    (i, f - i as f64)
+    // Through i64, which x86-64 converts in one instruction (u64 takes a branchy
+    // sequence each way).
+    let i = (f as i64 as usize).min(n - 2);
+    (i, f - exact_f64(i))
+}
+
+/// A raster index or size as f64, exactly (they are far below 2^53), through i64:
+/// one instruction on x86-64 where usize -> f64 takes several.
+#[inline]
+fn exact_f64(n: usize) -> f64 {
+    n as i64 as f64
 }
 
 /// Terrain heights in a local metric frame (metres east and north in the frame's CRS),

@@ -61,23 +61,73 @@ pub trait Ground: Sync {
         dir: [f64; 2],
         margin_m: f64,
     ) -> Result<f64, NoHeight> {
-        let (nx, ny) = (-dir[1], dir[0]);
-        let k = if margin_m > 0.0 {
-            (margin_m / (0.5 * self.cell_m())).ceil() as i64
-        } else {
-            0
-        };
         let mut hi = f64::NEG_INFINITY;
-        for j in -k..=k {
-            let off = if k == 0 {
-                0.0
-            } else {
-                margin_m * j as f64 / k as f64
-            };
-            hi = hi.max(self.elevation_m(x_m + nx * off, y_m + ny * off)?);
+        for (px, py) in corridor_probes(self.cell_m(), x_m, y_m, dir, margin_m) {
+            hi = hi.max(self.elevation_m(px, py)?);
         }
         Ok(hi)
     }
+
+    /// Whether an aircraft at `z_m` over (x, y) clears the corridor's highest ground
+    /// by `clearance_m`: `corridor_max_m` is known and `z_m - max >= clearance_m`.
+    /// It stops at the first probe that fails, which comes to the same answer
+    /// (z - h falls as h rises, rounding included, so the least z - h is z - max).
+    fn corridor_clears_m(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        dir: [f64; 2],
+        margin_m: f64,
+        z_m: f64,
+        clearance_m: f64,
+    ) -> bool {
+        corridor_probes(self.cell_m(), x_m, y_m, dir, margin_m)
+            .all(|(px, py)| matches!(self.elevation_m(px, py), Ok(h) if z_m - h >= clearance_m))
+    }
+
+    /// [`Ground::corridor_max_m`] where the ground at (x, y) itself is already known
+    /// (`centre_m`): the same answer, one probe fewer.
+    fn corridor_max_around_m(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        dir: [f64; 2],
+        margin_m: f64,
+        centre_m: f64,
+    ) -> Result<f64, NoHeight> {
+        let mut hi = centre_m;
+        for (px, py) in corridor_probes(self.cell_m(), x_m, y_m, dir, margin_m) {
+            if (px, py) != (x_m, y_m) {
+                hi = hi.max(self.elevation_m(px, py)?);
+            }
+        }
+        Ok(hi)
+    }
+}
+
+/// The probes of a corridor of `margin_m` either side of (x, y) across the unit
+/// direction `dir`, at most half a cell of `cell_m` apart, the centre included.
+fn corridor_probes(
+    cell_m: f64,
+    x_m: f64,
+    y_m: f64,
+    dir: [f64; 2],
+    margin_m: f64,
+) -> impl Iterator<Item = (f64, f64)> {
+    let (nx, ny) = (-dir[1], dir[0]);
+    let k = if margin_m > 0.0 {
+        (margin_m / (0.5 * cell_m)).ceil() as i64
+    } else {
+        0
+    };
+    (-k..=k).map(move |j| {
+        let off = if k == 0 {
+            0.0
+        } else {
+            margin_m * j as f64 / k as f64
+        };
+        (x_m + nx * off, y_m + ny * off)
+    })
 }
 
 impl Ground for ElevationGrid {
@@ -390,6 +440,26 @@ mod tests {
                 );
                 prop_assert_eq!(memo.elevation_m(x, y), g.elevation_m(x, y));
             }
+        }
+
+        /// The two short cuts through a corridor answer as its maximum does: with the
+        /// centre's height given, and as a yes or no on clearance (a hole or the
+        /// raster's edge in the corridor included; the grid has a nodata cell).
+        #[test]
+        fn corridor_short_cuts_answer_as_the_maximum_does(
+            x in -20.0f64..420.0, y in -20.0f64..420.0, a in 0.0f64..6.3,
+            margin in 0.0f64..60.0, z in 0.0f64..250.0, clearance in 0.0f64..80.0,
+        ) {
+            let g = hills();
+            let dir = [a.cos(), a.sin()];
+            let max = g.corridor_max_m(x, y, dir, margin);
+            if let Ok(centre) = g.elevation_m(x, y) {
+                prop_assert_eq!(g.corridor_max_around_m(x, y, dir, margin, centre), max);
+            }
+            prop_assert_eq!(
+                g.corridor_clears_m(x, y, dir, margin, z, clearance),
+                matches!(max, Ok(h) if z - h >= clearance)
+            );
         }
     }
 }
