@@ -524,7 +524,8 @@ impl Dem {
             "None",
             "-wo",
             &init,
-            "-multi",
+            // Threads for the warp kernel, but no -multi: from and to memory there is
+            // no I/O to overlap, and its extra thread cost 0.02-0.04 s a DEM.
             "-wo",
             "NUM_THREADS=ALL_CPUS",
             "-wm",
