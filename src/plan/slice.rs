@@ -72,8 +72,15 @@ pub fn bottleneck_paths(
     let pack = |h: f32, i: usize| (u64::from(key(h)) << 32) | i as u64;
     heap.push(Reverse(pack(r.heights_m[s], s)));
     let mut level = f32::NEG_INFINITY;
-    while let Some(Reverse(packed)) = heap.pop() {
-        let i = (packed & 0xFFFF_FFFF) as usize;
+    // Cells no higher than the level already reached are reached at that level
+    // whatever order they are taken in, so they go through a plain queue and only the
+    // higher rim through the heap (Barnes et al.'s improved priority-flood): the same
+    // bottleneck heights at a fraction of the heap's work.
+    let mut low: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    while let Some(i) = low
+        .pop_front()
+        .or_else(|| heap.pop().map(|Reverse(p)| (p & 0xFFFF_FFFF) as usize))
+    {
         level = level.max(r.heights_m[i]);
         for (k, t) in want.iter_mut().enumerate() {
             if *t == i {
@@ -99,7 +106,9 @@ pub fn bottleneck_paths(
                 seen[j] = true;
                 parent[j] = i as u32;
                 let hj = r.heights_m[j];
-                if !hj.is_nan() {
+                if hj <= level {
+                    low.push_back(j);
+                } else if !hj.is_nan() {
                     heap.push(Reverse(pack(hj, j)));
                 }
             }
