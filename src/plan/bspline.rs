@@ -81,7 +81,18 @@ impl BSpline {
         let p = self.order - 1;
         let s = self.span(t);
         let kn = &self.knots;
-        let mut d: Vec<[f64; 3]> = (0..=p).map(|j| self.control_points[j + s - p]).collect();
+        // The working points on the stack for the orders used (cubic by default):
+        // this runs for every sample of every particle, and an allocation per call
+        // adds up there.
+        let mut stack = [[0.0f64; 3]; 16];
+        let mut heap;
+        let d: &mut [[f64; 3]] = if p < stack.len() {
+            &mut stack[..=p]
+        } else {
+            heap = vec![[0.0f64; 3]; p + 1];
+            &mut heap
+        };
+        d.copy_from_slice(&self.control_points[s - p..=s]);
         for r in 1..=p {
             for j in (r..=p).rev() {
                 let lo = kn[j + s - p];
