@@ -46,6 +46,7 @@ pub mod mission;
 pub mod pipeline;
 pub mod plan;
 pub mod render;
+mod scratch;
 pub mod sim;
 pub mod terrain;
 

@@ -82,28 +82,21 @@ impl BSpline {
         let s = self.span(t);
         let kn = &self.knots;
         // The working points on the stack for the orders used (cubic by default):
-        // this runs for every sample of every particle, and an allocation per call
-        // adds up there.
-        let mut stack = [[0.0f64; 3]; 16];
-        let mut heap;
-        let d: &mut [[f64; 3]] = if p < stack.len() {
-            &mut stack[..=p]
-        } else {
-            heap = vec![[0.0f64; 3]; p + 1];
-            &mut heap
-        };
-        d.copy_from_slice(&self.control_points[s - p..=s]);
-        for r in 1..=p {
-            for j in (r..=p).rev() {
-                let lo = kn[j + s - p];
-                let hi = kn[j + 1 + s - r];
-                let a = if hi > lo { (t - lo) / (hi - lo) } else { 0.0 };
-                for c in 0..3 {
-                    d[j][c] = (1.0 - a) * d[j - 1][c] + a * d[j][c];
+        // this runs for every sample of every particle.
+        crate::scratch::with_scratch(p + 1, [0.0f64; 3], |d| {
+            d.copy_from_slice(&self.control_points[s - p..=s]);
+            for r in 1..=p {
+                for j in (r..=p).rev() {
+                    let lo = kn[j + s - p];
+                    let hi = kn[j + 1 + s - r];
+                    let a = if hi > lo { (t - lo) / (hi - lo) } else { 0.0 };
+                    for c in 0..3 {
+                        d[j][c] = (1.0 - a) * d[j - 1][c] + a * d[j][c];
+                    }
                 }
             }
-        }
-        d[p]
+            d[p]
+        })
     }
 
     /// Basis function B_{i,K}(t) by the Cox–de Boor recursion of method.md §5

@@ -145,7 +145,16 @@ impl Raster {
     /// of every edge. Unknown ground that carries weight anywhere over the polygon
     /// makes the answer unknown.
     pub fn max_in_polygon(&self, poly: &[(f64, f64)]) -> Result<f64, NoHeight> {
-        let px: Vec<(f64, f64)> = poly.iter().map(|&(x, y)| self.to_pixel(x, y)).collect();
+        crate::scratch::with_scratch(poly.len(), (0.0, 0.0), |px| {
+            for (p, &(x, y)) in px.iter_mut().zip(poly) {
+                *p = self.to_pixel(x, y);
+            }
+            self.max_in_pixel_polygon(px)
+        })
+    }
+
+    /// [`Raster::max_in_polygon`] with the corners already in pixel coordinates.
+    fn max_in_pixel_polygon(&self, px: &[(f64, f64)]) -> Result<f64, NoHeight> {
         let mut hi = f64::NEG_INFINITY;
         for (k, &a) in px.iter().enumerate() {
             let b = px[(k + 1) % px.len()];
@@ -153,7 +162,7 @@ impl Raster {
         }
         // Pixel centres inside (all vertices are on the raster, so these are too).
         let (mut umin, mut umax, mut vmin, mut vmax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for &(u, v) in &px {
+        for &(u, v) in px {
             (umin, umax, vmin, vmax) = (umin.min(u), umax.max(u), vmin.min(v), vmax.max(v));
         }
         let c_lo = (umin - 0.5).ceil().max(0.0);
@@ -163,7 +172,7 @@ impl Raster {
         if c_lo <= c_hi && r_lo <= r_hi {
             for r in r_lo as usize..=r_hi as usize {
                 for c in c_lo as usize..=c_hi as usize {
-                    if inside_even_odd(&px, c as f64 + 0.5, r as f64 + 0.5) {
+                    if inside_even_odd(px, exact_f64(c) + 0.5, exact_f64(r) + 0.5) {
                         let h = self.at(c, r);
                         if h.is_nan() {
                             return Err(NoHeight::NoData);
@@ -180,28 +189,26 @@ impl Raster {
     fn max_on_segment_px(&self, a: (f64, f64), b: (f64, f64)) -> Result<f64, NoHeight> {
         let at = |t: f64| self.bilinear_px(a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
         // Where the segment crosses a line through pixel centres (u or v at k + 0.5):
-        // between two such crossings it lies in one interpolation cell.
-        let mut ts = vec![0.0, 1.0];
-        for (p, q) in [(a.0, b.0), (a.1, b.1)] {
-            let (lo, hi) = (p.min(q), p.max(q));
-            if hi - lo < 1e-12 {
-                continue;
-            }
-            let mut k = (lo - 0.5).ceil();
-            while k + 0.5 <= hi {
-                let t = (k + 0.5 - p) / (q - p);
-                if t > 0.0 && t < 1.0 {
-                    ts.push(t);
-                }
-                k += 1.0;
-            }
-        }
-        ts.sort_by(f64::total_cmp);
+        // between two such crossings it lies in one interpolation cell. The crossings
+        // of each axis come in order of t, so the two are merged as they come, 0 and
+        // 1 at the ends, in the order a sort of them all gives.
+        let mut us = crossings(a.0, b.0).peekable();
+        let mut vs = crossings(a.1, b.1).peekable();
+        let ts = std::iter::once(0.0)
+            .chain(std::iter::from_fn(|| match (us.peek(), vs.peek()) {
+                (Some(u), Some(v)) if v.total_cmp(u).is_lt() => vs.next(),
+                (Some(_), _) => us.next(),
+                (None, _) => vs.next(),
+            }))
+            .chain(std::iter::once(1.0));
         let mut hi = at(0.0)?;
         // Each piece starts where the last one ended: its value there is read once.
         let mut end: Option<(f64, f64)> = None;
-        for w in ts.windows(2) {
-            let (t0, t1) = (w[0], w[1]);
+        let mut prev: Option<f64> = None;
+        for t1 in ts {
+            let Some(t0) = prev.replace(t1) else {
+                continue;
+            };
             if t1 - t0 < 1e-15 {
                 continue;
             }
@@ -258,6 +265,40 @@ fn inside_even_odd(poly: &[(f64, f64)], u: f64, v: f64) -> bool {
         }
     }
     inside
+}
+
+/// The parameters t in (0, 1), increasing, at which the coordinate running from `p`
+/// (t = 0) to `q` (t = 1) crosses a pixel centre line (k + 0.5); none when it hardly
+/// moves.
+fn crossings(p: f64, q: f64) -> impl Iterator<Item = f64> {
+    let (lo, hi) = (p.min(q), p.max(q));
+    let moves = hi - lo >= 1e-12;
+    let first = (lo - 0.5).ceil();
+    let count = if moves && first + 0.5 <= hi {
+        // The lines k + 0.5 for k = first, first + 1, ... up to hi, as the loop that
+        // steps k by 1.0 finds them (k stays an exact integer).
+        let mut n = 0usize;
+        let mut k = first;
+        while k + 0.5 <= hi {
+            n += 1;
+            k += 1.0;
+        }
+        n
+    } else {
+        0
+    };
+    // Increasing t: from the low end when the coordinate rises, the high end when it
+    // falls.
+    (0..count)
+        .map(move |i| {
+            let k = if q > p {
+                first + exact_f64(i)
+            } else {
+                first + exact_f64(count - 1 - i)
+            };
+            (k + 0.5 - p) / (q - p)
+        })
+        .filter(|&t| t > 0.0 && t < 1.0)
 }
 
 /// The lower interpolation index along one axis and the weight of the next one, for

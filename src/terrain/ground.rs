@@ -145,8 +145,12 @@ impl Ground for ElevationGrid {
     }
 
     fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
-        let poly: Vec<(f64, f64)> = poly_m.iter().map(|p| (p[0], p[1])).collect();
-        self.raster.max_in_polygon(&poly)
+        crate::scratch::with_scratch(poly_m.len(), (0.0, 0.0), |poly| {
+            for (q, p) in poly.iter_mut().zip(poly_m) {
+                *q = (p[0], p[1]);
+            }
+            self.raster.max_in_polygon(poly)
+        })
     }
 }
 
@@ -391,11 +395,12 @@ impl Ground for SourceGround {
     /// the DEM's CRS, which over a check's few tens of metres bends from the mapped
     /// edge by far less than the lattice's own centimetre.
     fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
-        let poly = poly_m
-            .iter()
-            .map(|p| self.lattice.map(p[0], p[1]).ok_or(NoHeight::Outside))
-            .collect::<Result<Vec<_>, _>>()?;
-        self.raster.max_in_polygon(&poly)
+        crate::scratch::with_scratch(poly_m.len(), (0.0, 0.0), |poly| {
+            for (q, p) in poly.iter_mut().zip(poly_m) {
+                *q = self.lattice.map(p[0], p[1]).ok_or(NoHeight::Outside)?;
+            }
+            self.raster.max_in_polygon(poly)
+        })
     }
 }
 
