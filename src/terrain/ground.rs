@@ -161,8 +161,14 @@ impl Ground for ElevationGrid {
 /// check through this one comes to the same verdict.
 pub struct MemoGround<'a> {
     inner: &'a dyn Ground,
-    polygons: std::sync::Mutex<std::collections::HashMap<Vec<u64>, Result<f64, NoHeight>>>,
+    polygons: std::sync::Mutex<PolygonMemo>,
 }
+
+/// Polygon corners (their bits) -> the highest ground over them. Hashed with
+/// foldhash: the check looks up hundreds of thousands of polygons a plan, and the
+/// keys are our own numbers, which need no defence against crafted collisions.
+type PolygonMemo =
+    std::collections::HashMap<Vec<u64>, Result<f64, NoHeight>, foldhash::fast::RandomState>;
 
 impl<'a> MemoGround<'a> {
     pub fn new(inner: &'a dyn Ground) -> Self {
