@@ -525,7 +525,8 @@ impl Dem {
             "-wo",
             &init,
             // Threads for the warp kernel, but no -multi: from and to memory there is
-            // no I/O to overlap, and its extra thread cost 0.02-0.04 s a DEM.
+            // no I/O to overlap it with (gdalwarp on the Rainier DEM: 0.16 s without
+            // it, 0.18-0.23 s with it).
             "-wo",
             "NUM_THREADS=ALL_CPUS",
             "-wm",
