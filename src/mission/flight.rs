@@ -950,6 +950,61 @@ impl Flight {
     }
 }
 
+/// The problems of the route from point `first` to `last` that its geometry alone
+/// shows (see [`geometry_problems`]), and a fixed wing's climbs at one position.
+fn route_geometry_problems(
+    f: &Flight,
+    first: usize,
+    last: usize,
+    limits: &CheckLimits,
+) -> Vec<Problem<FlightPart>> {
+    let path = f.route_path(first, last);
+    let mut problems: Vec<Problem<FlightPart>> = geometry_problems(&path, f.mode, limits)
+        .into_iter()
+        .map(|p| Problem {
+            part: match p.part {
+                Part::Leg(i) => FlightPart::Leg(first + i),
+                Part::Turn(i) => FlightPart::Turn(first + i),
+                Part::Loiter(i) => FlightPart::Loiter(first + i),
+            },
+            kind: p.kind,
+            message: p.message,
+            at_m: p.at_m,
+        })
+        .collect();
+    if f.fixed_wing {
+        for (i, l) in path.leg_len_m.iter().enumerate() {
+            let dz = path.points[i + 1].alt_m - path.points[i].alt_m;
+            if *l < 1e-6 && dz.abs() > 1e-3 {
+                problems.push(Problem {
+                    part: FlightPart::Leg(first + i),
+                    kind: ProblemKind::LegTooSteep,
+                    message: format!(
+                        "the leg {} {:.0} m at one position, which a fixed wing cannot",
+                        if dz > 0.0 { "climbs" } else { "descends" },
+                        dz.abs()
+                    ),
+                    at_m: Some([path.points[i].x_m, path.points[i].y_m]),
+                });
+            }
+        }
+    }
+    problems
+}
+
+/// Whether [`check_flight`] is sure to find a problem before reading any ground: one
+/// found in building the flight, or in its route's geometry (the same problems the
+/// check reports, so the check of such a flight never passes).
+pub fn fails_on_geometry(f: &Flight, limits: &CheckLimits) -> bool {
+    !f.problems.is_empty()
+        || f.pieces.iter().any(|piece| match piece {
+            Piece::Route { first, last } => {
+                !route_geometry_problems(f, *first, *last, limits).is_empty()
+            }
+            _ => false,
+        })
+}
+
 /// Check the whole flight: the route's turns and leg slopes, the slope of every
 /// straight piece, vertical pieces (which a fixed wing cannot fly), and every probe
 /// against the ground with the climb-out and landing phases.
@@ -962,36 +1017,7 @@ pub fn check_flight(
     for piece in &f.pieces {
         match piece {
             Piece::Route { first, last } => {
-                let path = f.route_path(*first, *last);
-                for p in geometry_problems(&path, f.mode, limits) {
-                    problems.push(Problem {
-                        part: match p.part {
-                            Part::Leg(i) => FlightPart::Leg(first + i),
-                            Part::Turn(i) => FlightPart::Turn(first + i),
-                            Part::Loiter(i) => FlightPart::Loiter(first + i),
-                        },
-                        kind: p.kind,
-                        message: p.message,
-                        at_m: p.at_m,
-                    });
-                }
-                if f.fixed_wing {
-                    for (i, l) in path.leg_len_m.iter().enumerate() {
-                        let dz = path.points[i + 1].alt_m - path.points[i].alt_m;
-                        if *l < 1e-6 && dz.abs() > 1e-3 {
-                            problems.push(Problem {
-                                part: FlightPart::Leg(first + i),
-                                kind: ProblemKind::LegTooSteep,
-                                message: format!(
-                                    "the leg {} {:.0} m at one position, which a fixed wing cannot",
-                                    if dz > 0.0 { "climbs" } else { "descends" },
-                                    dz.abs()
-                                ),
-                                at_m: Some([path.points[i].x_m, path.points[i].y_m]),
-                            });
-                        }
-                    }
-                }
+                problems.extend(route_geometry_problems(f, *first, *last, limits));
             }
             Piece::Line { a, b, agl, part } if !agl => {
                 let l = (b[0] - a[0]).hypot(b[1] - a[1]);

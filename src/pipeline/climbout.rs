@@ -14,7 +14,7 @@ use crate::coords::Wgs84;
 use crate::formats;
 use crate::mission::build::default_loiter_radius_m;
 use crate::mission::check::{CheckLimits, reach_m, step_of};
-use crate::mission::flight::{FlightSettings, build_flight, tangent_angle};
+use crate::mission::flight::{FlightSettings, build_flight, fails_on_geometry, tangent_angle};
 use crate::mission::mission_check::{MissionCheck, check_mission_with};
 use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd};
 
@@ -45,6 +45,13 @@ pub(crate) struct Candidate {
     pub check: MissionCheck,
 }
 
+/// A whole mission tried after its climb-out passed the screen.
+enum Whole {
+    Checked(Box<Candidate>),
+    /// Sure to fail ([`Context::fails_on_geometry`]): checked when it is needed.
+    Unchecked(Mission),
+}
+
 /// What the candidates are checked with.
 pub(crate) struct Context<'a> {
     pub terrain: &'a Terrain,
@@ -68,6 +75,26 @@ impl Context<'_> {
             &self.settings,
         )?;
         Ok(Candidate { mission: m, check })
+    }
+
+    /// Whether [`Context::check`] of `m` is sure to fail without reading the ground:
+    /// the flight it builds has a problem in its geometry ([`fails_on_geometry`]).
+    /// False when that cannot be known here (the check then says why).
+    pub fn fails_on_geometry(&self, m: &Mission) -> bool {
+        let mut m = m.clone();
+        crate::mission::build::fit_acceptance_radii(&mut m);
+        let Ok(reread) = formats::plan::write_plan(&m).and_then(|t| formats::plan::read_plan(&t))
+        else {
+            return false;
+        };
+        build_flight(
+            &reread,
+            self.aircraft,
+            self.terrain.ground(),
+            &self.terrain.frame,
+            &self.settings,
+        )
+        .is_ok_and(|f| fails_on_geometry(&f, &self.limits))
     }
 
     /// An altitude AMSL at local `xy` in the mission's frame.
@@ -156,7 +183,10 @@ pub(crate) fn best_climb_out(
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let total = keyed.len();
-    let mut whole: Vec<Candidate> = Vec::new();
+    // Whole missions that fail on their geometry alone are checked against the ground
+    // only if none passes (their check is then the report); most climb-outs that pass
+    // the screen and fail whole do so on a turn further on that its legs cannot hold.
+    let mut whole: Vec<Whole> = Vec::new();
     let mut screened_out: Vec<(usize, f64, Mission)> = Vec::new();
     for (len_m, cut, m) in keyed {
         let screen = ctx.check(cut)?;
@@ -169,26 +199,43 @@ pub(crate) fn best_climb_out(
             screened_out.push((screen.check.problems.len(), len_m, m));
             continue;
         }
-        let c = ctx.check(m)?;
-        tracing::debug!(
-            "climb-out of {:.0} m passes the screen; the whole mission ({} items): {}",
-            len_m,
-            c.mission.items.len(),
-            problems_text(&c.check)
-        );
-        if c.check.ok() {
+        if ctx.fails_on_geometry(&m) {
             tracing::debug!(
-                "climb-out found after screening {} of {} variants",
-                screened_out.len() + whole.len() + 1,
-                total
+                "climb-out of {:.0} m passes the screen; the whole mission ({} items) fails on \
+                 its geometry",
+                len_m,
+                m.items.len()
             );
-            return Ok(Some(c));
+            whole.push(Whole::Unchecked(m));
+        } else {
+            let c = ctx.check(m)?;
+            tracing::debug!(
+                "climb-out of {:.0} m passes the screen; the whole mission ({} items): {}",
+                len_m,
+                c.mission.items.len(),
+                problems_text(&c.check)
+            );
+            if c.check.ok() {
+                tracing::debug!(
+                    "climb-out found after screening {} of {} variants",
+                    screened_out.len() + whole.len() + 1,
+                    total
+                );
+                return Ok(Some(c));
+            }
+            whole.push(Whole::Checked(Box::new(c)));
         }
-        whole.push(c);
         if whole.len() >= WHOLE_CHECKS {
             break;
         }
     }
+    let mut whole = whole
+        .into_iter()
+        .map(|w| match w {
+            Whole::Checked(c) => Ok(*c),
+            Whole::Unchecked(m) => ctx.check(m),
+        })
+        .collect::<Result<Vec<Candidate>, MissionError>>()?;
     if whole.is_empty() {
         tracing::debug!("no climb-out of {total} passes the screen");
         screened_out.sort_by(|a, b| {
