@@ -850,3 +850,79 @@ fn a_crest_that_needs_a_steep_climb_from_the_start_is_reached_without_a_helix() 
         );
     }
 }
+
+/// The climb-out tries whole missions after their climb-out passes its screen, and
+/// leaves the ground unread for those whose geometry already fails
+/// (`flight::fails_on_geometry`). That holds only if it says "fails" exactly where the
+/// check itself finds a turn too tight. Hand-worked: a 90° turn needs R tan 45° = R
+/// before and after its waypoint. Its second leg at 0.4 R cannot hold that; at 4 R
+/// it can, and the check passes.
+#[test]
+fn a_turn_its_legs_cannot_hold_fails_on_geometry_before_the_ground_is_read() {
+    use mavplan::mission::build::default_loiter_radius_m;
+    use mavplan::mission::flight::{FlightSettings, build_flight, fails_on_geometry};
+    use mavplan::mission::mission_check::check_mission_with;
+
+    let t = plain_with_band(|_| false, 0.0);
+    let r = request(&t);
+    let a = Aircraft::defaults(VehicleKind::FixedWing);
+    let radius = a.turn_radius_m;
+    let limits = check_limits(&t, &r);
+    let settings = FlightSettings {
+        turn_radius_m: radius,
+        climb_deg: a.max_climb_deg,
+        descent_deg: a.max_descent_deg,
+        rtl_alt_above_home_m: None,
+        rtl_loiter_radius_m: default_loiter_radius_m(&a),
+    };
+    let mission = |second_leg_m: f64| {
+        let s = at(&t, START[0], START[1]);
+        let mut m = Mission::new(Firmware::Px4, mav_type::FIXED_WING);
+        m.home = Some(Home::new(s.lat_deg, s.lon_deg, 500.0));
+        let nav = |command, x: f64, y: f64, params| {
+            let p = at(&t, x, y);
+            MissionItem::nav(
+                command,
+                p.lat_deg,
+                p.lon_deg,
+                300.0,
+                AltFrame::Relative,
+                params,
+            )
+        };
+        let (x, y) = (START[0], START[1]);
+        m.items
+            .push(nav(cmd::NAV_TAKEOFF, x, y, [15.0, 0.0, 0.0, f32::NAN]));
+        // North 3 km, then a 90° turn east onto the short or the long leg, then on
+        // east (no turn at its end).
+        let corner = y + 3000.0;
+        let wp = [0.0, 0.0, 0.0, f32::NAN];
+        m.items.push(nav(cmd::NAV_WAYPOINT, x, corner, wp));
+        m.items
+            .push(nav(cmd::NAV_WAYPOINT, x + second_leg_m, corner, wp));
+        let loiter = [0.0, 0.0, 100.0, f32::NAN];
+        m.items.push(nav(
+            cmd::NAV_LOITER_UNLIM,
+            x + second_leg_m + 3000.0,
+            corner,
+            loiter,
+        ));
+        m
+    };
+    for (second_leg_m, fails) in [(0.4 * radius, true), (4.0 * radius, false)] {
+        let m = mission(second_leg_m);
+        let flight = build_flight(&m, &a, &t.grid, &t.frame, &settings).unwrap();
+        assert_eq!(
+            fails_on_geometry(&flight, &limits),
+            fails,
+            "second leg {second_leg_m} m"
+        );
+        let c = check_mission_with(&m, &t.grid, &t.frame, &limits, &a, &settings).unwrap();
+        let tight = c
+            .problems
+            .iter()
+            .any(|p| p.kind == ProblemKind::TurnTooTight);
+        assert_eq!(tight, fails, "{:?}", c.problems);
+        assert_eq!(c.ok(), !fails, "{:?}", c.problems);
+    }
+}
