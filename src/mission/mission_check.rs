@@ -179,10 +179,30 @@ pub fn check_mission_with(
     aircraft: &Aircraft,
     settings: &FlightSettings,
 ) -> Result<MissionCheck, MissionCheckError> {
-    let flight = build_flight(m, aircraft, grid, frame, settings).map_err(|e| match e {
-        FlightError::Mission(b) => MissionCheckError::Mission(b),
-        FlightError::Terrain(t) => MissionCheckError::Terrain(t),
-    })?;
+    let flight = build_flight(m, aircraft, grid, frame, settings)?;
+    check_mission_flight(m, flight, grid, frame, limits, aircraft, settings)
+}
+
+impl From<FlightError> for MissionCheckError {
+    fn from(e: FlightError) -> Self {
+        match e {
+            FlightError::Mission(b) => MissionCheckError::Mission(b),
+            FlightError::Terrain(t) => MissionCheckError::Terrain(t),
+        }
+    }
+}
+
+/// [`check_mission_with`] on the flight already built from `m` (`build_flight` with
+/// the same ground, frame, aircraft and settings).
+pub fn check_mission_flight(
+    m: &Mission,
+    flight: Flight,
+    grid: &dyn Ground,
+    frame: &LocalFrame,
+    limits: &CheckLimits,
+    aircraft: &Aircraft,
+    settings: &FlightSettings,
+) -> Result<MissionCheck, MissionCheckError> {
     let mut report = check_flight(&flight, grid, limits);
     for p in acceptance_problems(m, &flight) {
         if let Some(pr) = report.parts.iter_mut().find(|r| r.part == p.part) {

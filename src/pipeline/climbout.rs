@@ -14,8 +14,10 @@ use crate::coords::Wgs84;
 use crate::formats;
 use crate::mission::build::default_loiter_radius_m;
 use crate::mission::check::{CheckLimits, reach_m, step_of};
-use crate::mission::flight::{FlightSettings, build_flight, fails_on_geometry, tangent_angle};
-use crate::mission::mission_check::{MissionCheck, check_mission_with};
+use crate::mission::flight::{
+    Flight, FlightSettings, build_flight, fails_on_geometry, tangent_angle,
+};
+use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission_flight};
 use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd};
 
 use super::{MissionError, Terrain};
@@ -48,8 +50,16 @@ pub(crate) struct Candidate {
 /// A whole mission tried after its climb-out passed the screen.
 enum Whole {
     Checked(Box<Candidate>),
-    /// Sure to fail ([`Context::fails_on_geometry`]): checked when it is needed.
-    Unchecked(Mission),
+    /// Sure to fail on its geometry ([`fails_on_geometry`]): checked when needed.
+    Unchecked(Box<Prepared>),
+}
+
+/// A candidate as the vehicle will hold it: acceptance radii fitted, read back from
+/// the .plan file, and its flight built.
+pub(crate) struct Prepared {
+    mission: Mission,
+    reread: Mission,
+    flight: Flight,
 }
 
 /// What the candidates are checked with.
@@ -63,38 +73,45 @@ pub(crate) struct Context<'a> {
 }
 
 impl Context<'_> {
-    pub fn check(&self, mut m: Mission) -> Result<Candidate, MissionError> {
-        crate::mission::build::fit_acceptance_radii(&mut m);
-        let reread = formats::plan::read_plan(&formats::plan::write_plan(&m)?)?;
-        let check = check_mission_with(
-            &reread,
-            self.terrain.ground(),
-            &self.terrain.frame,
-            &self.limits,
-            self.aircraft,
-            &self.settings,
-        )?;
-        Ok(Candidate { mission: m, check })
+    pub fn check(&self, m: Mission) -> Result<Candidate, MissionError> {
+        self.check_prepared(self.prepare(m)?)
     }
 
-    /// Whether [`Context::check`] of `m` is sure to fail without reading the ground:
-    /// the flight it builds has a problem in its geometry ([`fails_on_geometry`]).
-    /// False when that cannot be known here (the check then says why).
-    pub fn fails_on_geometry(&self, m: &Mission) -> bool {
-        let mut m = m.clone();
+    /// `m` made ready for [`Context::check_prepared`]; its flight can be looked at
+    /// before any ground is read.
+    pub fn prepare(&self, mut m: Mission) -> Result<Prepared, MissionError> {
         crate::mission::build::fit_acceptance_radii(&mut m);
-        let Ok(reread) = formats::plan::write_plan(&m).and_then(|t| formats::plan::read_plan(&t))
-        else {
-            return false;
-        };
-        build_flight(
+        let reread = formats::plan::read_plan(&formats::plan::write_plan(&m)?)?;
+        let flight = build_flight(
             &reread,
             self.aircraft,
             self.terrain.ground(),
             &self.terrain.frame,
             &self.settings,
         )
-        .is_ok_and(|f| fails_on_geometry(&f, &self.limits))
+        .map_err(MissionCheckError::from)?;
+        Ok(Prepared {
+            mission: m,
+            reread,
+            flight,
+        })
+    }
+
+    /// The whole check of a prepared candidate, against the ground.
+    pub fn check_prepared(&self, p: Prepared) -> Result<Candidate, MissionError> {
+        let check = check_mission_flight(
+            &p.reread,
+            p.flight,
+            self.terrain.ground(),
+            &self.terrain.frame,
+            &self.limits,
+            self.aircraft,
+            &self.settings,
+        )?;
+        Ok(Candidate {
+            mission: p.mission,
+            check,
+        })
     }
 
     /// An altitude AMSL at local `xy` in the mission's frame.
@@ -199,16 +216,17 @@ pub(crate) fn best_climb_out(
             screened_out.push((screen.check.problems.len(), len_m, m));
             continue;
         }
-        if ctx.fails_on_geometry(&m) {
+        let p = ctx.prepare(m)?;
+        if fails_on_geometry(&p.flight, &ctx.limits) {
             tracing::debug!(
                 "climb-out of {:.0} m passes the screen; the whole mission ({} items) fails on \
                  its geometry",
                 len_m,
-                m.items.len()
+                p.mission.items.len()
             );
-            whole.push(Whole::Unchecked(m));
+            whole.push(Whole::Unchecked(Box::new(p)));
         } else {
-            let c = ctx.check(m)?;
+            let c = ctx.check_prepared(p)?;
             tracing::debug!(
                 "climb-out of {:.0} m passes the screen; the whole mission ({} items): {}",
                 len_m,
@@ -233,7 +251,7 @@ pub(crate) fn best_climb_out(
         .into_iter()
         .map(|w| match w {
             Whole::Checked(c) => Ok(*c),
-            Whole::Unchecked(m) => ctx.check(m),
+            Whole::Unchecked(p) => ctx.check_prepared(*p),
         })
         .collect::<Result<Vec<Candidate>, MissionError>>()?;
     if whole.is_empty() {

@@ -105,7 +105,9 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
         };
         // Clearance against the highest ground across the corridor (unknown ground in
         // it is as bad as ground at the aircraft's own height).
-        let corridor_agl = if let (true, Ok(centre)) = (p.lateral_margin_m > 0.0, ground) {
+        let corridor_agl = if p.lateral_margin_m > 0.0
+            && let Ok(centre) = ground
+        {
             let (a, b) = (samples[j.saturating_sub(1)], samples[(j + 1).min(ns - 1)]);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let l = dx.hypot(dy);

@@ -272,18 +272,13 @@ fn inside_even_odd(poly: &[(f64, f64)], u: f64, v: f64) -> bool {
 /// moves.
 fn crossings(p: f64, q: f64) -> impl Iterator<Item = f64> {
     let (lo, hi) = (p.min(q), p.max(q));
-    let moves = hi - lo >= 1e-12;
     let first = (lo - 0.5).ceil();
-    let count = if moves && first + 0.5 <= hi {
-        // The lines k + 0.5 for k = first, first + 1, ... up to hi, as the loop that
-        // steps k by 1.0 finds them (k stays an exact integer).
-        let mut n = 0usize;
-        let mut k = first;
-        while k + 0.5 <= hi {
-            n += 1;
-            k += 1.0;
-        }
-        n
+    // The lines k + 0.5 for k = first, first + 1, ... up to hi (k stays an exact
+    // integer).
+    let count = if hi - lo >= 1e-12 {
+        (0..)
+            .take_while(|&i| first + exact_f64(i) + 0.5 <= hi)
+            .count()
     } else {
         0
     };
