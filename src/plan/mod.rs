@@ -9,6 +9,7 @@
 #[allow(clippy::needless_range_loop)]
 pub mod bspline;
 pub mod cost;
+pub mod ease;
 pub mod free;
 #[allow(clippy::needless_range_loop)]
 pub mod graph;

@@ -24,6 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::cost::{CostParams, CostTerms, evaluate};
+use super::ease::ease_sharp_corners;
 use super::free::{FreeMask, resample_factor};
 use super::graph::{ProjectError, SkeletonGraph, free_components, project_points};
 use super::pso::{self, CurveProblem, PsoParams};
@@ -602,6 +603,70 @@ fn crop_window(
     })
 }
 
+/// Whether two polylines' movable vertices (x y z each) take the same horizontal way.
+fn same_way(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && a.chunks_exact(3)
+            .zip(b.chunks_exact(3))
+            .all(|(p, q)| p[0] == q[0] && p[1] == q[1])
+}
+
+/// How many candidates that fail only on their turns or slopes, and would be cheaper
+/// than the best feasible one, are eased ([`ease_sharp_corners`]) before the swarms
+/// are given out: the cheapest first.
+pub const EASE_CANDIDATES: usize = 3;
+
+/// The candidates of `scored` that [`EASE_CANDIDATES`] picks, eased in place where
+/// easing makes them feasible (their control points, cost and movable vertices).
+fn ease_candidates<'g>(
+    scored: &mut [(Candidate, Vec<f64>)],
+    problem_at: &(dyn Fn(f64, f64) -> CurveProblem<'g> + Sync),
+    fine_step: f64,
+) {
+    let best_feasible = scored
+        .iter()
+        .filter(|c| c.0.cost.feasible)
+        .map(|c| c.0.cost.j_cost)
+        .fold(f64::INFINITY, f64::min);
+    let mut sharp: Vec<usize> = (0..scored.len())
+        .filter(|&i| {
+            let c = &scored[i].0.cost;
+            !c.feasible && c.j1 == 0.0 && c.j2 == 0.0 && c.j_cost < best_feasible
+        })
+        .collect();
+    sharp.sort_by(|&a, &b| scored[a].0.cost.j_cost.total_cmp(&scored[b].0.cost.j_cost));
+    // One easing per way: the same polyline at several slices eases alike.
+    let mut pool: Vec<usize> = Vec::with_capacity(EASE_CANDIDATES);
+    for i in sharp {
+        if pool.len() == EASE_CANDIDATES {
+            break;
+        }
+        if !pool.iter().any(|&j| same_way(&scored[j].1, &scored[i].1)) {
+            pool.push(i);
+        }
+    }
+    let eased: Vec<(usize, CostTerms, Vec<f64>)> = pool
+        .par_iter()
+        .filter_map(|&i| {
+            let problem = problem_at(scored[i].0.skeleton_alt_amsl_m, fine_step);
+            ease_sharp_corners(&problem, &scored[i].1).map(|(cost, movable)| (i, cost, movable))
+        })
+        .collect();
+    for (i, cost, movable) in eased {
+        tracing::debug!(
+            "candidate {} at {:.0} m eased: {:.0} m, J_cost {:.4}",
+            scored[i].0.rank,
+            scored[i].0.skeleton_alt_amsl_m,
+            cost.length_m,
+            cost.j_cost
+        );
+        let problem = problem_at(scored[i].0.skeleton_alt_amsl_m, fine_step);
+        scored[i].0.control_points_m = problem.control_points(&movable);
+        scored[i].0.cost = cost;
+        scored[i].1 = movable;
+    }
+}
+
 /// Swarms beyond the cheapest candidates, to repair a cheaper curve that fails by a
 /// little: Deb's rule ranks every infeasible candidate behind every feasible one, so a
 /// shorter way that turns a few metres too tight somewhere never gets a swarm while
@@ -935,6 +1000,7 @@ fn plan_slices(
     if scored.iter().all(|c| !c.0.cost.feasible) {
         scored.extend(shortcut(0.0));
     }
+    ease_candidates(&mut scored, &problem_at, fine_step);
     times.candidates_s += t.elapsed().as_secs_f64();
     if scored.is_empty() && req.init == Init::Skeleton {
         return Err(first_err.unwrap_or(PlanError::NoCandidate));
@@ -962,8 +1028,20 @@ fn plan_slices(
     let base_alt = slices[0];
     let swarms: Vec<Option<usize>> = match req.init {
         Init::Skeleton => {
-            let mut picked: Vec<usize> =
-                order_idx.iter().copied().take(req.optimize_best).collect();
+            // One swarm per way: a polyline that several slices shortcut to the same
+            // horizontal way (the upper slices of a mission over a ridge often leave
+            // the same straight way open) would get a swarm at each, all alike; the
+            // cheapest (on a tie the lowest slice's) is kept, and the next way gets
+            // the swarm.
+            let mut picked: Vec<usize> = Vec::with_capacity(req.optimize_best);
+            for &i in &order_idx {
+                if picked.len() == req.optimize_best {
+                    break;
+                }
+                if !picked.iter().any(|&j| same_way(&scored[j].1, &scored[i].1)) {
+                    picked.push(i);
+                }
+            }
             picked.extend(repair_picks(&scored, &picked));
             picked.into_iter().map(Some).collect()
         }
