@@ -157,6 +157,30 @@ mod tests {
         assert!(eased.len() < jog.len() || eased != jog);
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// Whatever polyline it is given over flat ground, easing either hands back a
+        /// curve its own cost calls feasible (and a fresh evaluation agrees), with no
+        /// more vertices than it was given, or nothing.
+        #[test]
+        fn an_eased_curve_is_feasible_or_none_is_offered(
+            pts in proptest::collection::vec((400.0f64..1600.0, 800.0f64..1200.0, 360.0f64..640.0), 1..6)
+        ) {
+            let g = flat();
+            let p = problem(&g);
+            let mut x: Vec<f64> = pts.iter().flat_map(|&(a, b, c)| [a, b, c]).collect();
+            // In order along x, as a string-pulled polyline runs.
+            let mut chunks: Vec<[f64; 3]> = x.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+            chunks.sort_by(|a, b| a[0].total_cmp(&b[0]));
+            x = chunks.iter().flatten().copied().collect();
+            if let Some((cost, eased)) = ease_sharp_corners(&p, &x) {
+                proptest::prop_assert!(cost.feasible);
+                proptest::prop_assert_eq!(p.score(&eased), cost);
+                proptest::prop_assert!(eased.len() <= x.len());
+            }
+        }
+    }
+
     #[test]
     fn a_feasible_curve_is_returned_as_it_is() {
         let g = flat();
