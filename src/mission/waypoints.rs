@@ -707,7 +707,12 @@ fn repair(
             });
         }
         // Too low somewhere: raise the waypoints of the failing part by the deficit.
+        // Where that would take one above the ceiling, the part is left to be split
+        // below (a turn's arc cuts inside the curve the planner cleared; shorter legs
+        // keep the path nearer it), and only with nothing left to split is the
+        // ceiling the reason given.
         let mut raised = false;
+        let mut capped: Option<PathPoint> = None;
         for pr in r.parts.iter().filter(|p| !p.ok) {
             let Some(c) = pr.min_clearance_m else {
                 continue;
@@ -721,20 +726,17 @@ fn repair(
                 Part::Turn(i) => vec![i],
                 Part::Loiter(i) => vec![i],
             };
+            if let Some(&k) = idx
+                .iter()
+                .find(|&&k| wps[k].alt_m + deficit + 1.0 > ceiling)
+            {
+                capped.get_or_insert(wps[k]);
+                continue;
+            }
             for k in idx {
                 // The first waypoint is the top of the takeoff climb: raising it only
                 // lengthens the vertical climb.
                 wps[k].alt_m += deficit + 1.0;
-                if wps[k].alt_m > ceiling {
-                    let p = wps[k];
-                    return Err(WaypointError::NoSafeLeg {
-                        x_m: p.x_m,
-                        y_m: p.y_m,
-                        reason: format!(
-                            "the clearance cannot be kept below the {ceiling:.0} m ceiling"
-                        ),
-                    });
-                }
             }
             raised = true;
         }
@@ -787,6 +789,15 @@ fn repair(
             }
             if inserted {
                 continue;
+            }
+            if let Some(p) = capped {
+                return Err(WaypointError::NoSafeLeg {
+                    x_m: p.x_m,
+                    y_m: p.y_m,
+                    reason: format!(
+                        "the clearance cannot be kept below the {ceiling:.0} m ceiling"
+                    ),
+                });
             }
             let p = r.problems.first().expect("a failed check names a problem");
             let at = p.at_m.unwrap_or([wps[0].x_m, wps[0].y_m]);

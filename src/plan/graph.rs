@@ -478,7 +478,8 @@ impl SkeletonGraph {
 
     /// Up to `k` cheapest simple node paths S' -> D' -> G' with their lengths (metres),
     /// cheapest first. Each leg uses Yen's algorithm; combinations that revisit a node
-    /// are dropped.
+    /// are dropped. Then up to [`ONWARD_WAYS`] more: ways on from D' that none of those
+    /// takes, after the shortest first leg (they may pass a node of it again).
     pub fn candidate_paths(&self, k: usize) -> Vec<(f64, Vec<usize>)> {
         let adj = self.adjacency();
         let &[s, d, g] = self.defined.as_slice() else {
@@ -514,9 +515,34 @@ impl SkeletonGraph {
         }
         out.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
         out.truncate(k);
+        // Only the way on from D' shapes the curve (it leaves S straight for D). Where
+        // D' lies on a loop just past the junction S' came in by, every way round the
+        // loop's other side passes that junction again and no simple path takes it:
+        // the first ways on from D' that no path above takes are added after the
+        // shortest first leg.
+        if let Some((c1, p1)) = leg1.first() {
+            let from_d = |p: &[usize]| p.iter().position(|&n| n == d).map(|i| p[i..].to_vec());
+            let mut taken: Vec<Vec<usize>> = out.iter().filter_map(|o| from_d(&o.1)).collect();
+            let mut added = 0;
+            for (c2, p2) in &leg2 {
+                if added == ONWARD_WAYS {
+                    break;
+                }
+                if !taken.contains(p2) {
+                    let mut p = p1.clone();
+                    p.extend_from_slice(&p2[1..]);
+                    out.push((c1 + c2, p));
+                    taken.push(p2.clone());
+                    added += 1;
+                }
+            }
+        }
         out
     }
 }
+
+/// Ways on from D' added to the candidates when no simple path takes them.
+pub const ONWARD_WAYS: usize = 2;
 
 fn mean_pos(mask: &FreeMask, px: &[(usize, usize)]) -> [f64; 2] {
     let mut sx = 0.0;
@@ -872,6 +898,48 @@ mod tests {
         // West end -> junction (2 cells) -> stem end (2 cells), 10 m cells.
         assert!((c[0].0 - 40.0).abs() < 1e-9, "{c:?}");
         assert_eq!(c[0].1.len(), 3);
+    }
+
+    #[test]
+    fn the_way_round_a_loop_past_the_junction_s_came_in_by_is_a_candidate() {
+        // S' -100- J -50- D' on a loop J - D' - E - G' - W - J (legs of 300 m): from
+        // D' the loop goes on east (D' E G', 600 m) or back west (D' J W G', 650 m).
+        // Only the east way makes a simple S' -> D' -> G' path (750 m); the west way
+        // passes J again (100 + 50 + 50 + 600 = 800 m) and is added as a way on from D'.
+        let node = |x: f64| GraphNode {
+            kind: NodeKind::Junction,
+            pixels: vec![(0, 0)],
+            pos_m: [x, 0.0],
+        };
+        let seg = |a: usize, b: usize, length_m: f64| Segment {
+            a,
+            b,
+            pixels: vec![(0, 0), (1, 0)],
+            length_m,
+        };
+        let (s, j, d, e, w, g) = (0, 1, 2, 3, 4, 5);
+        let graph = SkeletonGraph {
+            nodes: (0..6).map(|i| node(i as f64)).collect(),
+            segments: vec![
+                seg(s, j, 100.0),
+                seg(j, d, 50.0),
+                seg(d, e, 300.0),
+                seg(e, g, 300.0),
+                seg(j, w, 300.0),
+                seg(w, g, 300.0),
+            ],
+            defined: vec![s, d, g],
+            defined_pixels: vec![(0, 0); 3],
+            dead_ends: 0,
+        };
+        let c = graph.candidate_paths(5);
+        assert_eq!(c[0], (750.0, vec![s, j, d, e, g]));
+        assert!(
+            c.contains(&(800.0, vec![s, j, d, j, w, g])),
+            "the west way on from D' is missing: {c:?}"
+        );
+        // Without the onward ways there would be no other candidate at all.
+        assert_eq!(c.len(), 2);
     }
 
     #[test]
