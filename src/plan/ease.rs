@@ -17,15 +17,17 @@ use super::pso::CurveProblem;
 /// Rounds of easing before giving up: each eases one corner.
 pub const EASE_ROUNDS: usize = 8;
 
-/// `movable` (the polyline's free vertices, x y z each) eased until its curve is
-/// feasible, with its cost; `None` when the curve fails on anything but its turns and
-/// slopes (the clearance, the terrain, the ceiling), or no easing makes it feasible.
+/// `movable` (the polyline's free vertices, x y z each), whose cost under `problem` is
+/// `cost` (the caller has it already), eased until its curve is feasible, with its
+/// cost; `None` when the curve fails on anything but its turns and slopes (the
+/// clearance, the terrain, the ceiling), or no easing makes it feasible.
 pub fn ease_sharp_corners(
     problem: &CurveProblem,
     movable: &[f64],
+    cost: CostTerms,
 ) -> Option<(CostTerms, Vec<f64>)> {
     let mut x = movable.to_vec();
-    let mut cost = problem.score(&x);
+    let mut cost = cost;
     for _ in 0..EASE_ROUNDS {
         if cost.feasible {
             return Some((cost, x));
@@ -147,7 +149,7 @@ mod tests {
         assert!(!before.feasible);
         assert_eq!((before.j1, before.j2), (0.0, 0.0));
         assert!(before.j3 > 0.0 && before.min_radius_m < 100.0);
-        let (after, eased) = ease_sharp_corners(&p, &jog).expect("the jog can be eased");
+        let (after, eased) = ease_sharp_corners(&p, &jog, before).expect("the jog can be eased");
         // Feasible, by the cost's own definition, and on a fresh evaluation.
         assert!(after.feasible);
         assert_eq!(p.score(&eased), after);
@@ -173,7 +175,7 @@ mod tests {
             let mut chunks: Vec<[f64; 3]> = x.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
             chunks.sort_by(|a, b| a[0].total_cmp(&b[0]));
             x = chunks.iter().flatten().copied().collect();
-            if let Some((cost, eased)) = ease_sharp_corners(&p, &x) {
+            if let Some((cost, eased)) = ease_sharp_corners(&p, &x, p.score(&x)) {
                 proptest::prop_assert!(cost.feasible);
                 proptest::prop_assert_eq!(p.score(&eased), cost);
                 proptest::prop_assert!(eased.len() <= x.len());
@@ -186,7 +188,7 @@ mod tests {
         let g = flat();
         let p = problem(&g);
         let straight = vec![1000.0, 1000.0, 500.0];
-        let (c, x) = ease_sharp_corners(&p, &straight).expect("feasible");
+        let (c, x) = ease_sharp_corners(&p, &straight, p.score(&straight)).expect("feasible");
         assert!(c.feasible);
         assert_eq!(x, straight);
     }
@@ -206,7 +208,8 @@ mod tests {
         let jog = vec![
             980.0, 1000.0, 500.0, 1020.0, 1040.0, 500.0, 1060.0, 1040.0, 500.0,
         ];
-        assert!(p.score(&jog).j1 > 0.0);
-        assert!(ease_sharp_corners(&p, &jog).is_none());
+        let cost = p.score(&jog);
+        assert!(cost.j1 > 0.0);
+        assert!(ease_sharp_corners(&p, &jog, cost).is_none());
     }
 }

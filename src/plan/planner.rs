@@ -636,23 +636,20 @@ fn ease_candidates<'g>(
         .collect();
     sharp.sort_by(|&a, &b| scored[a].0.cost.j_cost.total_cmp(&scored[b].0.cost.j_cost));
     // One easing per way: the same polyline at several slices eases alike.
-    let mut pool: Vec<usize> = Vec::with_capacity(EASE_CANDIDATES);
-    for i in sharp {
-        if pool.len() == EASE_CANDIDATES {
-            break;
-        }
-        if !pool.iter().any(|&j| same_way(&scored[j].1, &scored[i].1)) {
-            pool.push(i);
-        }
-    }
-    let eased: Vec<(usize, CostTerms, Vec<f64>)> = pool
+    let pool = one_per_way(&sharp, scored, EASE_CANDIDATES);
+    // (index, cost, movable vertices, control points) of those easing made feasible.
+    type Eased = (usize, CostTerms, Vec<f64>, Vec<[f64; 3]>);
+    let eased: Vec<Eased> = pool
         .par_iter()
         .filter_map(|&i| {
-            let problem = problem_at(scored[i].0.skeleton_alt_amsl_m, fine_step);
-            ease_sharp_corners(&problem, &scored[i].1).map(|(cost, movable)| (i, cost, movable))
+            let (c, movable) = &scored[i];
+            let problem = problem_at(c.skeleton_alt_amsl_m, fine_step);
+            let (cost, x) = ease_sharp_corners(&problem, movable, c.cost)?;
+            let control = problem.control_points(&x);
+            Some((i, cost, x, control))
         })
         .collect();
-    for (i, cost, movable) in eased {
+    for (i, cost, movable, control) in eased {
         tracing::debug!(
             "candidate {} at {:.0} m eased: {:.0} m, J_cost {:.4}",
             scored[i].0.rank,
@@ -660,11 +657,26 @@ fn ease_candidates<'g>(
             cost.length_m,
             cost.j_cost
         );
-        let problem = problem_at(scored[i].0.skeleton_alt_amsl_m, fine_step);
-        scored[i].0.control_points_m = problem.control_points(&movable);
+        scored[i].0.control_points_m = control;
         scored[i].0.cost = cost;
         scored[i].1 = movable;
     }
+}
+
+/// The first `n` of `order` (indices into `scored`) that take different horizontal
+/// ways ([`same_way`]): the same polyline at several slices counts once, at the first
+/// place it comes in `order`.
+fn one_per_way(order: &[usize], scored: &[(Candidate, Vec<f64>)], n: usize) -> Vec<usize> {
+    let mut picked: Vec<usize> = Vec::with_capacity(n);
+    for &i in order {
+        if picked.len() == n {
+            break;
+        }
+        if !picked.iter().any(|&j| same_way(&scored[j].1, &scored[i].1)) {
+            picked.push(i);
+        }
+    }
+    picked
 }
 
 /// Swarms beyond the cheapest candidates, to repair a cheaper curve that fails by a
@@ -1033,15 +1045,7 @@ fn plan_slices(
             // the same straight way open) would get a swarm at each, all alike; the
             // cheapest (on a tie the lowest slice's) is kept, and the next way gets
             // the swarm.
-            let mut picked: Vec<usize> = Vec::with_capacity(req.optimize_best);
-            for &i in &order_idx {
-                if picked.len() == req.optimize_best {
-                    break;
-                }
-                if !picked.iter().any(|&j| same_way(&scored[j].1, &scored[i].1)) {
-                    picked.push(i);
-                }
-            }
+            let mut picked = one_per_way(&order_idx, &scored, req.optimize_best);
             picked.extend(repair_picks(&scored, &picked));
             picked.into_iter().map(Some).collect()
         }
