@@ -43,7 +43,8 @@ Exit codes:
 )]
 pub struct Cli {
     /// Log what each stage did and how long it took, on stderr (-v), and the
-    /// candidates tried (-vv: each climb-out variant and its problems).
+    /// candidates tried (-vv: each climb-out variant and its problems; -vvv: also
+    /// those screened out).
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     pub verbose: u8,
     #[command(subcommand)]
@@ -117,10 +118,10 @@ pub fn main() -> i32 {
         }
     };
     if cli.verbose > 0 {
-        let level = if cli.verbose == 1 {
-            tracing::Level::INFO
-        } else {
-            tracing::Level::DEBUG
+        let level = match cli.verbose {
+            1 => tracing::Level::INFO,
+            2 => tracing::Level::DEBUG,
+            _ => tracing::Level::TRACE,
         };
         // Logs go to stderr, so they never mix with a report or JSON on stdout.
         tracing_subscriber::fmt()

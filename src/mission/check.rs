@@ -241,6 +241,76 @@ struct ClimbShort {
     at_m: [f64; 2],
 }
 
+/// Whether [`check_probes`] is sure to find a problem with `probes`, found as cheaply
+/// as may be: the probes are read in their order and the first that breaks a rule the
+/// check applies in the same way (unknown ground, no finite altitude, above the
+/// ceiling, under the height the climb-out or the clearance needs there) ends the
+/// search. It answers `false` ("not sure") wherever the check's rules depend on the
+/// probes that follow (a landing, a climb-out that lasts until it first has the
+/// clearance), so a `true` is never wrong; a `false` says nothing.
+pub fn sure_to_fail_on_ground<P: PartName>(
+    probes: &[Probe<P>],
+    grid: &dyn Ground,
+    limits: &CheckLimits,
+    phases: &GroundPhases,
+) -> bool {
+    if phases.landing_at.is_some() {
+        return false;
+    }
+    // The height the clearance rule needs after `flown_m` of horizontal flight from
+    // the first probe, and whether a probe at `at` is exempt (on the launch site).
+    let gradient = phases.climb_out_gradient.filter(|g| *g > 0.0);
+    let need_m = |flown_m: f64| -> Option<f64> {
+        match (phases.climb_out_from, gradient) {
+            (None, _) => Some(limits.clearance_m),
+            (Some(_), Some(g)) => {
+                let end_m = phases.site_m + limits.clearance_m / g;
+                Some(if flown_m >= end_m {
+                    limits.clearance_m
+                } else {
+                    g * (flown_m - phases.site_m).max(0.0)
+                })
+            }
+            (Some(_), None) => None,
+        }
+    };
+    let on_site = |flown_m: f64, at: [f64; 2]| {
+        let end_m = gradient.map(|g| phases.site_m + limits.clearance_m / g);
+        phases.climb_out_from.is_some_and(|p| {
+            end_m.is_some_and(|e| flown_m < e)
+                && (p[0] - at[0]).hypot(p[1] - at[1]) <= phases.site_m
+        })
+    };
+    let mut flown_m = 0.0;
+    let mut prev_xy: Option<[f64; 2]> = None;
+    for s in probes {
+        if let Some(p) = prev_xy {
+            flown_m += (s.x_m - p[0]).hypot(s.y_m - p[1]);
+        }
+        prev_xy = Some([s.x_m, s.y_m]);
+        if !s.agl
+            && (!s.alt_m.is_finite() || limits.ceiling_amsl_m.is_some_and(|c| s.alt_m > c + 1e-9))
+        {
+            return true;
+        }
+        let Ok(ground) =
+            grid.highest_beside_m(s.x_m, s.y_m, s.dir, s.reach_m, limits.lateral_margin_m)
+        else {
+            return true;
+        };
+        if s.agl {
+            continue;
+        }
+        let Some(need) = need_m(flown_m) else {
+            continue;
+        };
+        if s.alt_m - ground < need - 1e-9 && !on_site(flown_m, [s.x_m, s.y_m]) {
+            return true;
+        }
+    }
+    false
+}
+
 /// The per-sample requirements over an ordered stream of probes: known ground, finite
 /// altitudes, the clearance (or, near the ground, the ground itself), the ceiling, and
 /// in the terrain frame the climb that following the ground needs.
@@ -1070,5 +1140,104 @@ mod tests {
         // With no turn radius (a multirotor stops at the corner) the legs are clear.
         let fp = FlightPath::new(fp.points.clone(), 0.0);
         assert!(check_path(&fp, AltMode::Amsl, &g, &limits(50.0)).ok());
+    }
+
+    /// Probes every 5 m along y = 500 from x = 10 to x = 990 (their rectangles inside
+    /// the grid), at `alt(x)` AMSL.
+    fn probes_along(alt: impl Fn(f64) -> f64) -> Vec<Probe<Part>> {
+        (2..=198)
+            .map(|k| {
+                let x = 5.0 * k as f64;
+                Probe {
+                    x_m: x,
+                    y_m: 500.0,
+                    alt_m: alt(x),
+                    agl: false,
+                    dir: [1.0, 0.0],
+                    follows_terrain: false,
+                    reach_m: (2.5, 2.5),
+                    own_reach_m: (0.0, 0.0),
+                    part: Part::Leg(0),
+                }
+            })
+            .collect()
+    }
+
+    fn climb_out(gradient: f64) -> GroundPhases {
+        GroundPhases {
+            climb_out_from: Some([10.0, 500.0]),
+            landing_at: None,
+            site_m: 10.0,
+            climb_out_gradient: Some(gradient),
+        }
+    }
+
+    #[test]
+    fn the_early_ground_screen_agrees_with_the_check_on_a_climb_out() {
+        // A level flight at 150 m over ground at 100 m, launched at x = 10 m, a ridge
+        // across x = 500-510 m. With a 40 m clearance growing at 0.05 beyond the 10 m
+        // launch site, the climb-out needs 0.05 x (490 - 10) = 24 m to 25 m over the
+        // ridge, and the whole clearance from x = 10 + 10 + 40 / 0.05 = 820 m on,
+        // where the 50 m it has is enough.
+        let level = probes_along(|_| 150.0);
+        let l = limits(40.0);
+        // A 120 m ridge leaves 30 m: enough for the climb-out there. Not sure to fail,
+        // and the check passes.
+        let g = ridge_grid(120.0);
+        assert!(!sure_to_fail_on_ground(&level, &g, &l, &climb_out(0.05)));
+        assert!(check_probes(&level, &g, &l, &climb_out(0.05)).ok());
+        // A 130 m ridge leaves 20 m, under the 24 m: sure, and the check agrees.
+        let g = ridge_grid(130.0);
+        assert!(sure_to_fail_on_ground(&level, &g, &l, &climb_out(0.05)));
+        assert!(!check_probes(&level, &g, &l, &climb_out(0.05)).ok());
+        // The same ridge with no climb-out needs the whole 40 m.
+        let none = GroundPhases {
+            climb_out_from: None,
+            ..climb_out(0.05)
+        };
+        assert!(sure_to_fail_on_ground(
+            &level,
+            &ridge_grid(115.0),
+            &l,
+            &none
+        ));
+        assert!(!check_probes(&level, &ridge_grid(115.0), &l, &none).ok());
+        // Above the 1000 m ceiling, over flat ground: sure without any ground to blame.
+        let high = probes_along(|x| if x > 900.0 { 1001.0 } else { 150.0 });
+        assert!(sure_to_fail_on_ground(&high, &ridge_grid(100.0), &l, &none));
+        // A landing's rules depend on where it last has the clearance: never sure.
+        let landing = GroundPhases {
+            landing_at: Some([990.0, 500.0]),
+            ..climb_out(0.05)
+        };
+        assert!(!sure_to_fail_on_ground(&level, &g, &l, &landing));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+        /// The screen is never wrong: whatever it is sure of, the check finds.
+        #[test]
+        fn what_the_early_ground_screen_is_sure_of_the_check_finds(
+            ridge_m in 80.0f32..400.0,
+            alt0_m in 60.0f64..300.0,
+            slope in -0.2f64..0.4,
+            clearance_m in 1.0f64..120.0,
+            gradient in 0.0f64..0.3,
+            site_m in 0.0f64..300.0,
+            launched in proptest::bool::ANY,
+        ) {
+            let probes = probes_along(|x| alt0_m + slope * x);
+            let g = ridge_grid(ridge_m);
+            let l = limits(clearance_m);
+            let phases = GroundPhases {
+                climb_out_from: launched.then_some([10.0, 500.0]),
+                landing_at: None,
+                site_m,
+                climb_out_gradient: Some(gradient),
+            };
+            if sure_to_fail_on_ground(&probes, &g, &l, &phases) {
+                proptest::prop_assert!(!check_probes(&probes, &g, &l, &phases).ok());
+            }
+        }
     }
 }

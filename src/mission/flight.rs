@@ -1005,6 +1005,32 @@ pub fn fails_on_geometry(f: &Flight, limits: &CheckLimits) -> bool {
         })
 }
 
+/// Where `f` is on or near the ground, as the check reads it.
+fn ground_phases(f: &Flight, grid: &dyn Ground, limits: &CheckLimits) -> GroundPhases {
+    GroundPhases {
+        climb_out_from: f.launch_m,
+        landing_at: f.touchdown_m,
+        // The field or runway is as wide as the corridor the check looks across: ground
+        // within the lateral margin of the launch or touch-down point is that field.
+        site_m: grid.cell_m().max(limits.lateral_margin_m),
+        climb_out_gradient: f.climb_out_gradient,
+    }
+}
+
+/// Whether [`check_flight`] is sure to find `f` too low over the ground, under the
+/// ceiling's limit or over unknown ground, decided at the first probe that is
+/// ([`sure_to_fail_on_ground`](crate::mission::check::sure_to_fail_on_ground)): a
+/// screen that reads only as much ground as it must. `false` says nothing.
+pub fn sure_to_fail_on_ground(f: &Flight, grid: &dyn Ground, limits: &CheckLimits) -> bool {
+    let probes = f.probes(step_of(grid, limits), limits.lateral_margin_m);
+    crate::mission::check::sure_to_fail_on_ground(
+        &probes,
+        grid,
+        limits,
+        &ground_phases(f, grid, limits),
+    )
+}
+
 /// Check the whole flight: the route's turns and leg slopes, the slope of every
 /// straight piece, vertical pieces (which a fixed wing cannot fly), and every probe
 /// against the ground with the climb-out and landing phases.
@@ -1093,15 +1119,7 @@ pub fn check_flight(
         }
     }
     let probes = f.probes(step_of(grid, limits), limits.lateral_margin_m);
-    let phases = GroundPhases {
-        climb_out_from: f.launch_m,
-        landing_at: f.touchdown_m,
-        // The field or runway is as wide as the corridor the check looks across: ground
-        // within the lateral margin of the launch or touch-down point is that field.
-        site_m: grid.cell_m().max(limits.lateral_margin_m),
-        climb_out_gradient: f.climb_out_gradient,
-    };
-    let mut r = check_probes(&probes, grid, limits, &phases);
+    let mut r = check_probes(&probes, grid, limits, &ground_phases(f, grid, limits));
     problems.append(&mut r.problems);
     for p in &problems {
         if let Some(pr) = r.parts.iter_mut().find(|q| q.part == p.part) {

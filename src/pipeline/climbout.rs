@@ -15,7 +15,7 @@ use crate::formats;
 use crate::mission::build::default_loiter_radius_m;
 use crate::mission::check::{CheckLimits, reach_m, step_of};
 use crate::mission::flight::{
-    Flight, FlightSettings, build_flight, fails_on_geometry, tangent_angle,
+    Flight, FlightSettings, build_flight, fails_on_geometry, sure_to_fail_on_ground, tangent_angle,
 };
 use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission_flight};
 use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd};
@@ -40,6 +40,9 @@ const LEAD_TURNS: i32 = 5;
 /// up: the whole missions differ only in their climb-outs, so when the first few fail
 /// beyond the climb-out, so do the rest.
 const WHOLE_CHECKS: usize = 3;
+
+/// How many of the route's first waypoints a climb-out may join (see [`climb_outs`]).
+const JOINS: usize = 3;
 
 /// A mission and its check, as read back from its `.plan` text.
 pub(crate) struct Candidate {
@@ -174,28 +177,25 @@ pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidat
     Ok(best(tried))
 }
 
-/// The best climb-out of `ms`, variants of a mission of `base_len` items into which
-/// each inserted its climb-out after the take-off and the speed change. A variant is
-/// screened first on its climb-out alone: the mission cut after the route's first two
-/// waypoints (so that the turn at the first one is flown), which is short to check.
-/// Variants are screened shortest first, and the first that passes the screen and then
-/// the whole check is the answer. When none does, the report comes from the best tries:
-/// those that passed the screen (their climb-out is sound, the rest of the mission is
-/// not), else the screened ones with the fewest problems.
+/// The best climb-out of `ms`. A variant is screened first on its climb-out alone:
+/// the mission cut after the route's two waypoints that follow it (so that the turn at
+/// the one it joins is flown), which is short to check. Variants are screened in the
+/// order of their whole flight's length, shortest first (they join the route at
+/// different waypoints, so their cuts end at different places), and the first that
+/// passes the screen and then the whole check is the answer. When none does, the
+/// report comes from the best tries: those that passed the screen (their climb-out is
+/// sound, the rest of the mission is not), else the screened ones with the fewest
+/// problems.
 pub(crate) fn best_climb_out(
     ctx: &Context,
-    base_len: usize,
-    ms: Vec<Mission>,
+    ms: Vec<ClimbOut>,
 ) -> Result<Option<Candidate>, MissionError> {
-    // Each variant with its climb-out alone: take-off, speed change, the climb-out's
-    // items, two route waypoints; and that part's flown length.
     let mut keyed: Vec<(f64, Mission, Mission)> = ms
         .into_iter()
-        .map(|m| {
-            let mut cut = m.clone();
-            cut.items
-                .truncate((m.items.len() + 4).saturating_sub(base_len));
-            (flown_length_3d_m(ctx, &cut), cut, m)
+        .map(|c| {
+            let mut cut = c.mission.clone();
+            cut.items.truncate(c.screen_items);
+            (flown_length_3d_m(ctx, &c.mission), cut, c.mission)
         })
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -206,7 +206,23 @@ pub(crate) fn best_climb_out(
     let mut whole: Vec<Whole> = Vec::new();
     let mut screened_out: Vec<(usize, f64, Mission)> = Vec::new();
     for (len_m, cut, m) in keyed {
-        let screen = ctx.check(cut)?;
+        // Most climb-outs that fail the screen do so on their geometry (a turn its legs
+        // leave no room for, a climb beyond the limit), which needs no ground: they rank
+        // behind every screened one should none pass.
+        // Of the rest, most are too low somewhere, which the first probe too low shows
+        // without reading the ground under the others.
+        let cut = ctx.prepare(cut)?;
+        if fails_on_geometry(&cut.flight, &ctx.limits) {
+            tracing::trace!("climb-out of {len_m:.0} m screened out on its geometry");
+            screened_out.push((usize::MAX, len_m, m));
+            continue;
+        }
+        if sure_to_fail_on_ground(&cut.flight, ctx.terrain.ground(), &ctx.limits) {
+            tracing::trace!("climb-out of {len_m:.0} m screened out over the ground");
+            screened_out.push((usize::MAX, len_m, m));
+            continue;
+        }
+        let screen = ctx.check_prepared(cut)?;
         if !screen.check.ok() {
             tracing::trace!(
                 "climb-out of {:.0} m screened out: {}",
@@ -322,9 +338,54 @@ fn loiter_to_alt_params(r: f64, sign: f64) -> [f32; 4] {
     [1.0, (-sign * r) as f32, 0.0, 0.0]
 }
 
+/// A climb-out variant: the whole mission, and how many of its items the screen keeps
+/// (the take-off, the speed change, the climb-out's items and the two route waypoints
+/// after it, so that the turn at the one it joins is flown).
+pub(crate) struct ClimbOut {
+    pub mission: Mission,
+    pub screen_items: usize,
+}
+
 /// The climb-out variants of a fixed-wing mission whose items are NAV_TAKEOFF,
-/// DO_CHANGE_SPEED, then the route from its second waypoint (`first_wp` local, AMSL).
+/// DO_CHANGE_SPEED, then the route from its second waypoint; `route` holds the route's
+/// waypoints from that second one on (local, AMSL), in the order of the items.
+///
+/// Each variant joins the route at one of its first `JOINS` waypoints and leaves out
+/// those before it. The planner's route leaves the start towards the direction point
+/// and turns for the goal within a few hundred metres; a climb-out that has flown its
+/// helix is elsewhere, and joining that first waypoint makes it fly back to it (or
+/// turn tighter at it than its legs leave room for), where joining the next one flies
+/// on. The check holds the straight leg to the later waypoint to the clearance as it
+/// holds every other.
 pub(crate) fn climb_outs(
+    ctx: &Context,
+    base: &Mission,
+    start: [f64; 2],
+    direction: [f64; 2],
+    route: &[[f64; 3]],
+) -> Result<Vec<ClimbOut>, MissionError> {
+    let mut out = Vec::new();
+    // The goal's own item (a loiter, a landing's approach) is never left out.
+    let joins = JOINS.min(route.len().saturating_sub(1)).max(1);
+    for (skipped, &joined_wp) in route.iter().enumerate().take(joins) {
+        let mut joined = base.clone();
+        joined.items.drain(2..2 + skipped);
+        let n = joined.items.len();
+        out.extend(
+            climb_outs_to(ctx, &joined, start, direction, joined_wp)?
+                .into_iter()
+                .map(|m| ClimbOut {
+                    screen_items: (m.items.len() + 4).saturating_sub(n),
+                    mission: m,
+                }),
+        );
+    }
+    Ok(out)
+}
+
+/// The climb-out variants onto `first_wp`, the route waypoint that `base`'s third item
+/// flies to.
+fn climb_outs_to(
     ctx: &Context,
     base: &Mission,
     start: [f64; 2],

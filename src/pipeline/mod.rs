@@ -792,11 +792,15 @@ fn mission_from_curve_with(
     }
     let mut chosen = if a.kind == VehicleKind::FixedWing && wps_local.len() >= 2 {
         let (dx, dy) = t.frame.to_local(r.direction)?;
-        let w1 = [wps_local[1].x_m, wps_local[1].y_m, geo_wps[1].alt_amsl_m];
+        let route: Vec<[f64; 3]> = wps_local
+            .iter()
+            .zip(&geo_wps)
+            .skip(1)
+            .map(|(p, g)| [p.x_m, p.y_m, g.alt_amsl_m])
+            .collect();
         let climbed = climbout::best_climb_out(
             &ctx,
-            base.items.len(),
-            climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], w1)?,
+            climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], &route)?,
         )?;
         let mut chosen = match climbed {
             Some(c) => c,
