@@ -281,13 +281,19 @@ pub fn sure_to_fail_on_ground<P: PartName>(
                 && (p[0] - at[0]).hypot(p[1] - at[1]) <= phases.site_m
         })
     };
-    let mut flown_m = 0.0;
-    let mut prev_xy: Option<[f64; 2]> = None;
-    for s in probes {
-        if let Some(p) = prev_xy {
-            flown_m += (s.x_m - p[0]).hypot(s.y_m - p[1]);
-        }
-        prev_xy = Some([s.x_m, s.y_m]);
+    // Horizontal distance flown from the first probe to each.
+    let flown_m: Vec<f64> = probes
+        .iter()
+        .scan((0.0, None::<[f64; 2]>), |(d, prev), s| {
+            if let Some(p) = *prev {
+                *d += (s.x_m - p[0]).hypot(s.y_m - p[1]);
+            }
+            *prev = Some([s.x_m, s.y_m]);
+            Some(*d)
+        })
+        .collect();
+    let fails = |i: usize| -> bool {
+        let s = &probes[i];
         if !s.agl
             && (!s.alt_m.is_finite() || limits.ceiling_amsl_m.is_some_and(|c| s.alt_m > c + 1e-9))
         {
@@ -298,15 +304,25 @@ pub fn sure_to_fail_on_ground<P: PartName>(
         else {
             return true;
         };
-        if s.agl {
-            continue;
-        }
-        let Some(need) = need_m(flown_m) else {
-            continue;
-        };
-        if s.alt_m - ground < need - 1e-9 && !on_site(flown_m, [s.x_m, s.y_m]) {
+        !s.agl
+            && need_m(flown_m[i]).is_some_and(|need| s.alt_m - ground < need - 1e-9)
+            && !on_site(flown_m[i], [s.x_m, s.y_m])
+    };
+    // Coarse to fine: every 16th probe first, then the ones halfway between, and so
+    // on. A flight too low is usually too low over a stretch (a helix into a hillside,
+    // a leg under a crest), which the coarse pass meets after a few reads; the answer
+    // is the same in any order.
+    let n = probes.len();
+    let mut stride = 16;
+    if (0..n).step_by(stride).any(&fails) {
+        return true;
+    }
+    while stride > 1 {
+        let half = stride / 2;
+        if (half..n).step_by(stride).any(&fails) {
             return true;
         }
+        stride = half;
     }
     false
 }

@@ -42,7 +42,7 @@ const LEAD_TURNS: i32 = 5;
 const WHOLE_CHECKS: usize = 3;
 
 /// How many of the route's first waypoints a climb-out may join (see [`climb_outs`]).
-const JOINS: usize = 3;
+const JOINS: usize = 4;
 
 /// A mission and its check, as read back from its `.plan` text.
 pub(crate) struct Candidate {
