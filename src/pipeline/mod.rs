@@ -960,6 +960,116 @@ fn flown_path(
     Ok((geo, pts.iter().map(|p| [p[0], p[1]]).collect()))
 }
 
+/// The mission of one of the planner's alternate curves ([`RouteLocal::alternates`])
+/// instead of the cheapest curve's, where the cheapest's fails its check and the
+/// alternate's passes, or, for a fixed wing, where both pass and the alternate's whole
+/// flight is shorter in 3-D. The curve's cost sees the route at its slice and not the
+/// climb to it from the take-off, which a fixed wing flies in a helix wherever its way
+/// climbs faster than it can: on exploradores-01 the cheapest curve climbs 780 m in its
+/// first 2.3 km. A multirotor climbs straight up, so its cheapest curve is kept when its
+/// mission passes. The route returned is the one flown, with a note saying why.
+fn fly_an_alternate(
+    t: &Terrain,
+    r: &MissionRequest,
+    mut route_local: RouteLocal,
+    route: Route,
+    checked: CheckedMission,
+) -> Result<(RouteLocal, Route, CheckedMission), MissionError> {
+    let compare = r.aircraft.kind == VehicleKind::FixedWing && r.frame != AltFrame::Terrain;
+    if (checked.check.ok() && !compare) || route_local.alternates.is_empty() {
+        return Ok((route_local, route, checked));
+    }
+    let mut alternates = std::mem::take(&mut route_local.alternates);
+    let mut best: Option<(usize, CheckedMission)> = None;
+    for (i, a) in alternates.iter().enumerate() {
+        let to_beat = best.as_ref().map_or(&checked, |(_, c)| c);
+        let (ok, len_m) = (to_beat.check.ok(), to_beat.check.flown_length_3d_m);
+        let least_m = least_flight_m(t, r, &a.samples_m);
+        if ok && least_m >= len_m {
+            tracing::debug!(
+                "alternate curve {i}: flies at least {least_m:.0} m, against {len_m:.0} m"
+            );
+            continue;
+        }
+        // An alternate that cannot be made a mission, or fails its check, is passed
+        // over: the cheapest curve's mission (or refusal) stands.
+        let Ok(c) = mission_from_curve(t, r, &a.samples_m) else {
+            continue;
+        };
+        if c.check.ok() && (!ok || c.check.flown_length_3d_m < len_m) {
+            tracing::debug!(
+                "alternate curve {i} (candidate {:?} at {:.0} m): {:.0} m flown in 3-D, against {:.0} m",
+                a.from_candidate,
+                a.skeleton_alt_amsl_m,
+                c.check.flown_length_3d_m,
+                len_m
+            );
+            best = Some((i, c));
+        }
+    }
+    let Some((i, c)) = best else {
+        return Ok((route_local, route, checked));
+    };
+    let mut flown = alternates.swap_remove(i);
+    let why = if checked.check.ok() {
+        format!(
+            "its whole flight, with the climb from the take-off, is {:.2} km shorter",
+            (checked.check.flown_length_3d_m - c.check.flown_length_3d_m) / 1000.0
+        )
+    } else {
+        "the cheapest curve's mission fails its check".to_string()
+    };
+    let note = format!(
+        "the mission flies the curve from the {:.0} m slice with J_cost {:.4}, not the          cheapest ({:.0} m slice, J_cost {:.4}): {why}",
+        flown.skeleton_alt_amsl_m,
+        flown.cost.j_cost,
+        route_local.skeleton_alt_amsl_m,
+        route_local.cost.j_cost
+    );
+    tracing::info!("mission: {note}");
+    flown.candidates = std::mem::take(&mut route_local.candidates);
+    flown.notes = std::mem::take(&mut route_local.notes);
+    flown.notes.push(note);
+    flown.times = route_local.times;
+    let route = Route::from_local(&flown, &t.frame)?;
+    Ok((flown, route, c))
+}
+
+/// About the least a fixed wing flies along `curve_m` (local, start first), for
+/// passing over curves whose missions cannot be the shorter without making them: the
+/// curve's horizontal length, or more where the ground under it rises faster than the
+/// aircraft climbs from the start: to be over a sample's ground (with the clearance,
+/// once beyond where the climb-out's growing height reaches it) it has flown at least
+/// that height over its climb gradient, and from there on at least the rest of the
+/// curve. A guide, not a bound: the climb-out may join the curve a little way along.
+fn least_flight_m(t: &Terrain, r: &MissionRequest, curve_m: &[[f64; 3]]) -> f64 {
+    let ground = t.ground();
+    let climb = r.aircraft.max_climb_deg.to_radians().tan().max(1e-6);
+    let Some(home_m) = curve_m
+        .first()
+        .and_then(|p| ground.elevation_m(p[0], p[1]).ok())
+    else {
+        return 0.0;
+    };
+    let full_from_m = ground.cell_m()
+        + r.clearance_m / (crate::mission::check::CLIMB_OUT_CLEARANCE_SHARE * climb);
+    let mut along_m = vec![0.0; curve_m.len()];
+    for i in 1..curve_m.len() {
+        let (a, b) = (curve_m[i - 1], curve_m[i]);
+        along_m[i] = along_m[i - 1] + (b[0] - a[0]).hypot(b[1] - a[1]);
+    }
+    let total_m = along_m.last().copied().unwrap_or(0.0);
+    curve_m
+        .iter()
+        .zip(&along_m)
+        .filter_map(|(p, &s)| {
+            let g = ground.elevation_m(p[0], p[1]).ok()?;
+            let need = g + if s >= full_from_m { r.clearance_m } else { 0.0 };
+            Some((need - home_m).max(0.0) / climb + (total_m - s))
+        })
+        .fold(total_m, f64::max)
+}
+
 /// The main job: route, waypoints, mission, check. A mission that fails its check
 /// comes back as [`MissionError::Unsafe`], which carries it.
 ///
@@ -987,6 +1097,7 @@ pub fn plan_mission(
         tracing::info!("planner: {n}");
     }
     let checked = mission_from_curve(t, r, &route_local.samples_m)?;
+    let (route_local, route, checked) = fly_an_alternate(t, r, route_local, route, checked)?;
     tracing::info!(
         "mission: {} items, waypoints {:.3} s, climb-out, ends and check {:.3} s, {}",
         checked.mission.items.len(),

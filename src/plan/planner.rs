@@ -400,7 +400,17 @@ pub struct RouteLocal {
     /// preferred one, ...), in plain words.
     pub notes: Vec<String>,
     pub times: StageTimes,
+    /// The other feasible curves the swarms ended on, each from another candidate (most
+    /// often another horizontal way), cheapest first, at most [`ALTERNATES`]. The cost
+    /// sees the curve at its slice, not the climb from the take-off to it, which a fixed
+    /// wing flies in a helix where the way climbs faster than it can: the mission step
+    /// flies an alternate where its whole flight is the shorter (see
+    /// `pipeline::plan_mission`). Their own `candidates` and `alternates` are empty.
+    pub alternates: Vec<RouteLocal>,
 }
+
+/// How many of the other feasible curves a route carries as alternates.
+pub const ALTERNATES: usize = 2;
 
 fn check_request(grid: &ElevationGrid, r: &PlanRequest) -> Result<(), PlanError> {
     let bad = |m: String| Err(PlanError::BadRequest(m));
@@ -1166,30 +1176,31 @@ fn plan_slices(
         finals.push(f);
         winner = Some(finals.len() - 1);
     }
-    let Scored {
-        from_candidate,
-        alt,
-        curve,
-        samples_m,
-        cost,
-        convergence,
-        ..
-    } = finals.swap_remove(winner.unwrap_or(0));
-    Ok(RouteLocal {
-        control_points_m: curve.control_points.clone(),
-        order: curve.order,
-        knots: curve.knots.clone(),
-        samples_m,
-        cost,
-        feasible: cost.feasible,
-        candidates: scored.into_iter().map(|c| c.0).collect(),
-        from_candidate,
-        convergence,
+    let to_route = |f: Scored| RouteLocal {
+        control_points_m: f.curve.control_points.clone(),
+        order: f.curve.order,
+        knots: f.curve.knots.clone(),
+        samples_m: f.samples_m,
+        cost: f.cost,
+        feasible: f.cost.feasible,
+        candidates: Vec::new(),
+        from_candidate: f.from_candidate,
+        convergence: f.convergence,
         seed: req.seed,
-        skeleton_alt_amsl_m: alt,
+        skeleton_alt_amsl_m: f.alt,
         notes: Vec::new(),
         times,
-    })
+        alternates: Vec::new(),
+    };
+    let won = finals.remove(winner.unwrap_or(0));
+    // The rest are in the order of their coarse fitness; the alternates are the feasible
+    // ones in the order of their fine fitness.
+    let mut others: Vec<Scored> = finals.into_iter().filter(|f| f.cost.feasible).collect();
+    others.sort_by(|a, b| a.cost.fitness.total_cmp(&b.cost.fitness));
+    let mut route = to_route(won);
+    route.candidates = scored.into_iter().map(|c| c.0).collect();
+    route.alternates = others.into_iter().take(ALTERNATES).map(to_route).collect();
+    Ok(route)
 }
 
 #[cfg(test)]
