@@ -186,9 +186,14 @@ pub(crate) fn best_of(ctx: &Context, ms: Vec<Mission>) -> Result<Option<Candidat
 /// report comes from the best tries: those that passed the screen (their climb-out is
 /// sound, the rest of the mission is not), else the screened ones with the fewest
 /// problems.
+///
+/// With `shorter_than_m`, only a mission that flies less than that is wanted: the
+/// screening stops at the first variant whose flight is as long, and `None` is the
+/// answer unless one before it passed.
 pub(crate) fn best_climb_out(
     ctx: &Context,
     ms: Vec<ClimbOut>,
+    shorter_than_m: Option<f64>,
 ) -> Result<Option<Candidate>, MissionError> {
     let mut keyed: Vec<(f64, Mission, Mission)> = ms
         .into_iter()
@@ -206,6 +211,13 @@ pub(crate) fn best_climb_out(
     let mut whole: Vec<Whole> = Vec::new();
     let mut screened_out: Vec<(usize, f64, Mission)> = Vec::new();
     for (len_m, cut, m) in keyed {
+        if shorter_than_m.is_some_and(|bound| len_m >= bound) {
+            tracing::debug!(
+                "no climb-out flies less than {:.0} m",
+                shorter_than_m.unwrap_or(0.0)
+            );
+            return Ok(None);
+        }
         // Most climb-outs that fail the screen do so on their geometry (a turn its legs
         // leave no room for, a climb beyond the limit), which needs no ground: they rank
         // behind every screened one should none pass.

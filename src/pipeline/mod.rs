@@ -172,7 +172,9 @@ pub struct PlannedMission {
     pub mission: Mission,
     /// The planner's curve in WGS84 (what `.route.json` holds).
     pub route: Route,
-    /// The same curve in local metres, with the planner's costs and candidates.
+    /// The same curve in local metres, with the planner's costs and candidates: the
+    /// curve the mission flies, which is one of the planner's alternates where its
+    /// mission flies the shorter (a note then says so); `alternates` are the others.
     pub route_local: RouteLocal,
     /// The terrain check of the mission as written, read back.
     pub check: MissionCheck,
@@ -388,6 +390,21 @@ pub fn mission_from_curve(
     r: &MissionRequest,
     curve_m: &[[f64; 3]],
 ) -> Result<CheckedMission, MissionError> {
+    Ok(mission_shorter_than(t, r, curve_m, None)?
+        .expect("with no length to beat, a mission or an error is made"))
+}
+
+/// [`mission_from_curve`], where with `shorter_than_m` only a passing mission that
+/// flies less than that (in 3-D) is wanted: `None` when there is none. The climb-out
+/// searches stop at the first variant as long, which is most of the work saved for a
+/// curve that loses; and the variants at the steeper ramp share are held to the best
+/// flight at the first.
+fn mission_shorter_than(
+    t: &Terrain,
+    r: &MissionRequest,
+    curve_m: &[[f64; 3]],
+    shorter_than_m: Option<f64>,
+) -> Result<Option<CheckedMission>, MissionError> {
     r.validate()?;
     // A fixed wing's route (AMSL altitudes) is made in variants: capped by ramps with
     // its legs split at their crests, and brought down to its lowest profile, at the
@@ -397,15 +414,20 @@ pub fn mission_from_curve(
     // leaves it). Each goes through the climb-out and the check, and the shortest
     // passing flight is kept (the first made on a tie).
     if r.aircraft.kind != VehicleKind::FixedWing || r.frame == AltFrame::Terrain {
-        let u = mission_from_curve_with(
+        let Some(u) = mission_from_curve_with(
             t,
             r,
             curve_m,
             Altitudes::Ramps { split_from: 1 },
             RAMP_SHARES[0],
             &Default::default(),
-        )?;
-        return fence_and_rally(t, r, u);
+            None,
+        )?
+        else {
+            return Ok(None);
+        };
+        let c = fence_and_rally(t, r, u)?;
+        return Ok(keep_if_shorter(c, shorter_than_m));
     }
     // A loiter-to-altitude that climbs (a climb-out's helix; one that only turns onto
     // the route is flown at the altitude already reached).
@@ -439,11 +461,12 @@ pub fn mission_from_curve(
     let walked = std::sync::Mutex::new(None);
     let keep = |made: &mut Vec<Unfenced>,
                 first_err: &mut Option<MissionError>,
-                made_one: Result<Unfenced, MissionError>,
+                made_one: Result<Option<Unfenced>, MissionError>,
                 kind: Altitudes,
                 share: f64| {
         match made_one {
-            Ok(u) => {
+            Ok(None) => {}
+            Ok(Some(u)) => {
                 tracing::debug!(
                     "mission variant ({kind:?} at {share} of the limits): {} items, {:.0} m \
                      flown ({:.0} m in 3-D), {}",
@@ -462,12 +485,25 @@ pub fn mission_from_curve(
             }
         }
     };
-    // Two variants of each share on two threads, kept in this order.
-    let both = |kinds: [(Altitudes, f64); 2]| {
+    // Two variants of each share on two threads, kept in this order; each wanted only
+    // shorter than `bound`.
+    let both = |kinds: [(Altitudes, f64); 2], bound: Option<f64>| {
         rayon::join(
-            || mission_from_curve_with(t, r, curve_m, kinds[0].0, kinds[0].1, &walked),
-            || mission_from_curve_with(t, r, curve_m, kinds[1].0, kinds[1].1, &walked),
+            || mission_from_curve_with(t, r, curve_m, kinds[0].0, kinds[0].1, &walked, bound),
+            || mission_from_curve_with(t, r, curve_m, kinds[1].0, kinds[1].1, &walked, bound),
         )
+    };
+    // The flight a variant must beat: the one to beat, and the best passing one made.
+    let bound = |made: &[Unfenced]| -> Option<f64> {
+        let best = made
+            .iter()
+            .filter(|u| u.check.ok())
+            .map(|u| u.check.flown_length_3d_m)
+            .reduce(f64::min);
+        match (shorter_than_m, best) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
     };
     for (k, &share) in RAMP_SHARES.iter().enumerate() {
         if k > 0 && best_of(&made).is_some_and(|b| made[b].check.ok() && !helix(&made[b])) {
@@ -477,15 +513,16 @@ pub fn mission_from_curve(
             (Altitudes::Ramps { split_from: 0 }, share),
             (Altitudes::Lowest, share),
         ];
-        let (split, lowest) = both(kinds);
+        let (split, lowest) = both(kinds, bound(&made));
         keep(&mut made, &mut first_err, split, kinds[0].0, share);
         keep(&mut made, &mut first_err, lowest, kinds[1].0, share);
     }
-    // The first leg left whole, where nothing else passes.
-    if !made.iter().any(|u| u.check.ok()) {
+    // The first leg left whole, where nothing else passes (not for a curve held to a
+    // flight to beat: there nothing made means nothing shorter).
+    if shorter_than_m.is_none() && !made.iter().any(|u| u.check.ok()) {
         let whole = Altitudes::Ramps { split_from: 1 };
         let kinds = [(whole, RAMP_SHARES[0]), (whole, RAMP_SHARES[1])];
-        let (half, steeper) = both(kinds);
+        let (half, steeper) = both(kinds, shorter_than_m);
         keep(&mut made, &mut first_err, half, whole, kinds[0].1);
         keep(&mut made, &mut first_err, steeper, whole, kinds[1].1);
     }
@@ -496,14 +533,17 @@ pub fn mission_from_curve(
     while let Some(b) = best_of(&made) {
         let u = made.remove(b);
         if !u.check.ok() {
+            if shorter_than_m.is_some() {
+                return Ok(None);
+            }
             return match failed {
-                Some(f) if f.check.flown_length_3d_m <= u.check.flown_length_3d_m => Ok(f),
-                _ => fence_and_rally(t, r, u),
+                Some(f) if f.check.flown_length_3d_m <= u.check.flown_length_3d_m => Ok(Some(f)),
+                _ => fence_and_rally(t, r, u).map(Some),
             };
         }
         let c = fence_and_rally(t, r, u)?;
         if c.check.ok() {
-            return Ok(c);
+            return Ok(keep_if_shorter(c, shorter_than_m));
         }
         if failed
             .as_ref()
@@ -512,7 +552,21 @@ pub fn mission_from_curve(
             failed = Some(c);
         }
     }
-    failed.ok_or_else(|| first_err.expect("at least two variants were made"))
+    match (failed, first_err) {
+        (Some(f), _) => Ok(keep_if_shorter(f, shorter_than_m)),
+        (None, Some(e)) => Err(e),
+        // Every variant was longer than the flight to beat.
+        (None, None) => Ok(None),
+    }
+}
+
+/// `c`, unless a mission shorter than `shorter_than_m` is wanted and `c` is not one
+/// (or fails its check).
+fn keep_if_shorter(c: CheckedMission, shorter_than_m: Option<f64>) -> Option<CheckedMission> {
+    match shorter_than_m {
+        Some(bound) if !c.check.ok() || c.check.flown_length_3d_m >= bound => None,
+        _ => Some(c),
+    }
 }
 
 /// [`mission_from_curve`] with the legs from `split_from` on split at their crests
@@ -526,7 +580,8 @@ fn mission_from_curve_with(
     altitudes: Altitudes,
     ramp_share: f64,
     walked: &std::sync::Mutex<Option<Vec<PathPoint>>>,
-) -> Result<Unfenced, MissionError> {
+    shorter_than_m: Option<f64>,
+) -> Result<Option<Unfenced>, MissionError> {
     let clock = Instant::now();
     let (grid, a) = (t.ground(), &r.aircraft);
     let (sx, sy) = t.frame.to_local(r.start)?;
@@ -801,9 +856,11 @@ fn mission_from_curve_with(
         let climbed = climbout::best_climb_out(
             &ctx,
             climbout::climb_outs(&ctx, &base, [sx, sy], [dx, dy], &route)?,
+            shorter_than_m,
         )?;
         let mut chosen = match climbed {
             Some(c) => c,
+            None if shorter_than_m.is_some() => return Ok(None),
             None => ctx.check(base)?,
         };
         if r.end == EndAction::Land {
@@ -854,7 +911,7 @@ fn mission_from_curve_with(
             .notes
             .push("the ground on the way home is unknown: no RTL altitude clears it".into());
     }
-    Ok(Unfenced {
+    Ok(Some(Unfenced {
         mission: chosen.mission,
         check,
         settings: ctx.settings,
@@ -862,7 +919,7 @@ fn mission_from_curve_with(
         limits,
         waypoints_s,
         clock,
-    })
+    }))
 }
 
 /// A variant of [`mission_from_curve`] chosen and checked, before its fence and rally
@@ -980,6 +1037,11 @@ fn fly_an_alternate(
         return Ok((route_local, route, checked));
     }
     let mut alternates = std::mem::take(&mut route_local.alternates);
+    tracing::debug!(
+        "cheapest curve: flies at least {:.0} m, flown {:.0} m",
+        least_flight_m(t, r, &route_local.samples_m),
+        checked.check.flown_length_3d_m
+    );
     let mut best: Option<(usize, CheckedMission)> = None;
     for (i, a) in alternates.iter().enumerate() {
         let to_beat = best.as_ref().map_or(&checked, |(_, c)| c);
@@ -993,12 +1055,13 @@ fn fly_an_alternate(
         }
         // An alternate that cannot be made a mission, or fails its check, is passed
         // over: the cheapest curve's mission (or refusal) stands.
-        let Ok(c) = mission_from_curve(t, r, &a.samples_m) else {
+        let Ok(Some(c)) = mission_shorter_than(t, r, &a.samples_m, ok.then_some(len_m)) else {
             continue;
         };
         if c.check.ok() && (!ok || c.check.flown_length_3d_m < len_m) {
             tracing::debug!(
-                "alternate curve {i} (candidate {:?} at {:.0} m): {:.0} m flown in 3-D, against {:.0} m",
+                "alternate curve {i} (candidate {:?} at {:.0} m, at least {least_m:.0} m): {:.0} m \
+                 flown in 3-D, against {:.0} m",
                 a.from_candidate,
                 a.skeleton_alt_amsl_m,
                 c.check.flown_length_3d_m,
@@ -1008,9 +1071,11 @@ fn fly_an_alternate(
         }
     }
     let Some((i, c)) = best else {
+        route_local.alternates = alternates;
         return Ok((route_local, route, checked));
     };
-    let mut flown = alternates.swap_remove(i);
+    let mut flown = alternates.remove(i);
+    flown.alternates = alternates;
     let why = if checked.check.ok() {
         format!(
             "its whole flight, with the climb from the take-off, is {:.2} km shorter",
@@ -1020,7 +1085,8 @@ fn fly_an_alternate(
         "the cheapest curve's mission fails its check".to_string()
     };
     let note = format!(
-        "the mission flies the curve from the {:.0} m slice with J_cost {:.4}, not the          cheapest ({:.0} m slice, J_cost {:.4}): {why}",
+        "the mission flies the curve from the {:.0} m slice with J_cost {:.4}, not the \
+         cheapest ({:.0} m slice, J_cost {:.4}): {why}",
         flown.skeleton_alt_amsl_m,
         flown.cost.j_cost,
         route_local.skeleton_alt_amsl_m,
