@@ -811,6 +811,12 @@ fn a_crest_that_needs_a_steep_climb_from_the_start_is_reached_without_a_helix() 
     // bend at 650 + 503 = 1153 m. The climb-out climbs at 12° (tan 0.2126) from the
     // take-off's top, 60 m over the start (560 m): 1198 m after the 3 km to the bend.
     // So at half the limit it has to circle up the last 90 m, and at 0.8 it need not.
+    // Since session 12 the climb-out may also join the route past the bend and cut its
+    // corner, which needs a short helix to clear the crest sooner: kept only where it
+    // flies less than any flight round the bend, which is at least the two legs less
+    // what a fillet at the 57.2 m turn radius (18 m/s at 30° of bank) cuts off a right
+    // angle, 3000 + 3990 - (2 - π/2) 57.2 = 6965.4 m.
+    let round_the_bend_m = 3000.0 + 3990.0 - (2.0 - std::f64::consts::FRAC_PI_2) * 57.2;
     let ridge_x = START[0] + 3000.0;
     let mut h = vec![500f32; N * N];
     for r in 0..N {
@@ -833,17 +839,20 @@ fn a_crest_that_needs_a_steep_climb_from_the_start_is_reached_without_a_helix() 
     let checked = mission_from_curve(&t, &r, &curve).unwrap();
     assert!(checked.check.ok(), "{:?}", checked.check.problems);
     // No loiter-to-altitude climbs (one may turn the climb-out onto the route at the
-    // altitude it has reached).
+    // altitude it has reached), unless the flight cuts the bend.
     let pos: Vec<_> = checked
         .mission
         .items
         .iter()
         .filter(|it| it.is_positional())
         .collect();
+    let flown = checked.check.flown_length_3d_m;
     for w in pos.windows(2) {
         assert!(
-            w[1].command != cmd::NAV_LOITER_TO_ALT || w[1].alt_m <= w[0].alt_m + 1.0,
-            "a helix climbing from {} to {} m: {:#?}",
+            w[1].command != cmd::NAV_LOITER_TO_ALT
+                || w[1].alt_m <= w[0].alt_m + 1.0
+                || flown < round_the_bend_m,
+            "a helix climbing from {} to {} m, and {flown:.0} m flown: {:#?}",
             w[0].alt_m,
             w[1].alt_m,
             checked.mission.items

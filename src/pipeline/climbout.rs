@@ -219,10 +219,10 @@ pub(crate) fn best_climb_out(
             return Ok(None);
         }
         // Most climb-outs that fail the screen do so on their geometry (a turn its legs
-        // leave no room for, a climb beyond the limit), which needs no ground: they rank
-        // behind every screened one should none pass.
-        // Of the rest, most are too low somewhere, which the first probe too low shows
-        // without reading the ground under the others.
+        // leave no room for, a climb beyond the limit), which needs no ground, and most
+        // of the rest are too low somewhere, which the first probe too low shows without
+        // reading the ground under the others. Both rank behind every screened one
+        // should none pass.
         let cut = ctx.prepare(cut)?;
         if fails_on_geometry(&cut.flight, &ctx.limits) {
             tracing::trace!("climb-out of {len_m:.0} m screened out on its geometry");
