@@ -258,26 +258,21 @@ pub fn sure_to_fail_on_ground<P: PartName>(
         return false;
     }
     // The height the clearance rule needs after `flown_m` of horizontal flight from
-    // the first probe, and whether a probe at `at` is exempt (on the launch site).
+    // the first probe, and whether a probe at `at` is exempt (on the launch site while
+    // climbing out). The climb-out ends where its growing height reaches the clearance.
     let gradient = phases.climb_out_gradient.filter(|g| *g > 0.0);
+    let climb_out_end_m = gradient.map(|g| phases.site_m + limits.clearance_m / g);
     let need_m = |flown_m: f64| -> Option<f64> {
-        match (phases.climb_out_from, gradient) {
+        match (phases.climb_out_from, gradient.zip(climb_out_end_m)) {
             (None, _) => Some(limits.clearance_m),
-            (Some(_), Some(g)) => {
-                let end_m = phases.site_m + limits.clearance_m / g;
-                Some(if flown_m >= end_m {
-                    limits.clearance_m
-                } else {
-                    g * (flown_m - phases.site_m).max(0.0)
-                })
-            }
+            (Some(_), Some((_, end_m))) if flown_m >= end_m => Some(limits.clearance_m),
+            (Some(_), Some((g, _))) => Some(g * (flown_m - phases.site_m).max(0.0)),
             (Some(_), None) => None,
         }
     };
     let on_site = |flown_m: f64, at: [f64; 2]| {
-        let end_m = gradient.map(|g| phases.site_m + limits.clearance_m / g);
         phases.climb_out_from.is_some_and(|p| {
-            end_m.is_some_and(|e| flown_m < e)
+            climb_out_end_m.is_some_and(|e| flown_m < e)
                 && (p[0] - at[0]).hypot(p[1] - at[1]) <= phases.site_m
         })
     };

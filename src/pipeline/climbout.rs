@@ -224,13 +224,15 @@ pub(crate) fn best_climb_out(
         // reading the ground under the others. Both rank behind every screened one
         // should none pass.
         let cut = ctx.prepare(cut)?;
-        if fails_on_geometry(&cut.flight, &ctx.limits) {
-            tracing::trace!("climb-out of {len_m:.0} m screened out on its geometry");
-            screened_out.push((usize::MAX, len_m, m));
-            continue;
-        }
-        if sure_to_fail_on_ground(&cut.flight, ctx.terrain.ground(), &ctx.limits) {
-            tracing::trace!("climb-out of {len_m:.0} m screened out over the ground");
+        let sure = if fails_on_geometry(&cut.flight, &ctx.limits) {
+            Some("on its geometry")
+        } else if sure_to_fail_on_ground(&cut.flight, ctx.terrain.ground(), &ctx.limits) {
+            Some("over the ground")
+        } else {
+            None
+        };
+        if let Some(why) = sure {
+            tracing::trace!("climb-out of {len_m:.0} m screened out {why}");
             screened_out.push((usize::MAX, len_m, m));
             continue;
         }

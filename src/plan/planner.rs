@@ -1177,9 +1177,9 @@ fn plan_slices(
         winner = Some(finals.len() - 1);
     }
     let to_route = |f: Scored| RouteLocal {
-        control_points_m: f.curve.control_points.clone(),
+        control_points_m: f.curve.control_points,
         order: f.curve.order,
-        knots: f.curve.knots.clone(),
+        knots: f.curve.knots,
         samples_m: f.samples_m,
         cost: f.cost,
         feasible: f.cost.feasible,
