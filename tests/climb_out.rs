@@ -775,16 +775,25 @@ fn a_fixed_wing_route_climbs_to_a_ridge_on_a_later_leg_instead_of_over_it_from_t
         .filter(|it| it.command == cmd::NAV_WAYPOINT)
         .map(|it| (local(it), f64::from(it.alt_m)))
         .collect();
-    // The waypoint step cuts the bend, so the waypoints before the crest lie on the
-    // second leg: each at most 805.5 + 0.10422 d (+ 10 m) above home, d its distance
-    // along the path from the start.
-    let before_crest: Vec<&([f64; 2], f64)> = waypoints
+    // Every position flown to before the crest after the take-off (the climb-out's
+    // lead and helix, which may join the route past the bend, and the waypoints of the
+    // route, which cuts the bend, on the second leg) is at most 805.5 + 0.10422 d
+    // (+ 10 m) above home: d its distance along the path from the start, or, off the
+    // second leg, at least its distance from the start.
+    let before_crest: Vec<([f64; 2], f64)> = m
+        .items
         .iter()
-        .filter(|(p, _)| p[1] > bend[1] && p[1] < START[1] + 4900.0)
+        .filter(|it| it.is_positional() && it.command != cmd::NAV_TAKEOFF)
+        .map(|it| (local(it), f64::from(it.alt_m)))
+        .filter(|(p, _)| p[1] < START[1] + 4900.0)
         .collect();
     assert!(!before_crest.is_empty(), "{waypoints:?}");
-    for (p, alt) in before_crest {
-        let d = 1500.0 + (p[0] - bend[0]).hypot(p[1] - bend[1]);
+    for (p, alt) in &before_crest {
+        let d = if p[1] > bend[1] {
+            1500.0 + (p[0] - bend[0]).hypot(p[1] - bend[1])
+        } else {
+            (p[0] - START[0]).hypot(p[1] - START[1])
+        };
         let most = 805.5 + 0.10422 * d + 10.0;
         assert!(
             *alt <= most,

@@ -206,6 +206,17 @@ pub fn tangent_angle(c: [f64; 2], r: f64, sign: f64, p: [f64; 2], towards: bool)
     None
 }
 
+/// How much longer than at the climb (or descent) limit a loiter-to-altitude helix's
+/// altitude change may take before the aircraft still leaves at the first exit heading
+/// the model gives it: a share of the change's arc, and a few metres for the files'
+/// rounding of the positions. The climb-out search ranks thousands of helices by the
+/// length flown, and without the margin it picks those whose exit comes just after the
+/// climb ends, where an aircraft a few percent slower (or a position a centimetre off
+/// the circle) circles once more: 1.26 km on exploradores-16's 200 m circle.
+pub const HELIX_EXIT_MARGIN_SHARE: f64 = 0.1;
+/// See [`HELIX_EXIT_MARGIN_SHARE`].
+pub const HELIX_EXIT_MARGIN_M: f64 = 5.0;
+
 /// The sweep (positive) from `from` to the first angle `to` reached flying in `sign`.
 pub fn sweep_to(from: f64, to: f64, sign: f64) -> f64 {
     let tau = std::f64::consts::TAU;
@@ -472,9 +483,25 @@ pub fn build_flight(
                 let change_len_m = dz.abs() / if dz >= 0.0 { climb_t } else { descent_t };
                 let phi1 = phi0 + sign * change_len_m / r;
                 // Leave when heading for the next position (param1 heading required).
+                // An exit that comes only just after the modelled end of the climb is
+                // missed by an aircraft that climbs a little slower, which then circles
+                // once more: the model circles once more there too (see
+                // HELIX_EXIT_MARGIN_SHARE).
+                let margin_rad = if change_len_m > 0.0 {
+                    (HELIX_EXIT_MARGIN_SHARE * change_len_m + HELIX_EXIT_MARGIN_M) / r
+                } else {
+                    0.0
+                };
                 let exit = next_xy
                     .and_then(|p| tangent_angle(xy, r, sign, p, true))
-                    .map_or(0.0, |pe| sweep_to(phi1, pe, sign));
+                    .map_or(0.0, |pe| {
+                        let e = sweep_to(phi1, pe, sign);
+                        if e < margin_rad {
+                            e + std::f64::consts::TAU
+                        } else {
+                            e
+                        }
+                    });
                 let sweep = change_len_m / r + exit;
                 let helix = Helix {
                     centre_m: xy,
@@ -1148,6 +1175,93 @@ mod tests {
         assert!(tangent_angle(c, 100.0, 1.0, [50.0, 0.0], true).is_none());
         assert!((sweep_to(0.0, -0.5, 1.0) - (std::f64::consts::TAU - 0.5)).abs() < 1e-12);
         assert!((sweep_to(0.0, -0.5, -1.0) - 0.5).abs() < 1e-12);
+    }
+
+    /// The sweep of the one loiter-to-altitude helix of a fixed wing's mission over
+    /// flat ground at 500 m: take-off north from home (`c` + (200, -1000)) to 60 m, on
+    /// north to the circle's east point `c` + (200, 0), then anticlockwise round `c` at
+    /// 200 m radius climbing `climb_m`, and west to `c` + (-1000, 200), whose tangent
+    /// exit is the circle's north point, a quarter turn on.
+    fn helix_sweep_rad(climb_m: f64) -> f64 {
+        use crate::coords::Wgs84;
+        use crate::mission::{Aircraft, AltFrame, Home, MissionItem, VehicleKind, cmd};
+        use crate::terrain::{ElevationGrid, LocalFrame};
+        let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+        let (cx, cy) = frame.to_local(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+        let n = 200;
+        let grid = ElevationGrid::new(cx - 3000.0, cy + 3000.0, 30.0, n, n, vec![500.0; n * n]);
+        let ll = |dx: f64, dy: f64| frame.to_wgs84(cx + dx, cy + dy).unwrap();
+        let home = ll(200.0, -1000.0);
+        let mut m = Mission::new(Firmware::Px4, 1);
+        m.home = Some(Home::new(home.lat_deg, home.lon_deg, 500.0));
+        let item = |command, p: Wgs84, alt: f64, params| {
+            MissionItem::nav(command, p.lat_deg, p.lon_deg, alt, AltFrame::Amsl, params)
+        };
+        let nan = f32::NAN;
+        m.items = vec![
+            item(
+                cmd::NAV_TAKEOFF,
+                ll(200.0, -700.0),
+                560.0,
+                [15.0, 0.0, 0.0, 0.0],
+            ),
+            item(cmd::NAV_WAYPOINT, ll(200.0, 0.0), 560.0, [0.0; 4]),
+            item(
+                cmd::NAV_LOITER_TO_ALT,
+                ll(0.0, 0.0),
+                560.0 + climb_m,
+                [1.0, -200.0, 0.0, 0.0],
+            ),
+            item(
+                cmd::NAV_WAYPOINT,
+                ll(-1000.0, 200.0),
+                560.0 + climb_m,
+                [0.0, 0.0, 0.0, nan],
+            ),
+        ];
+        let a = Aircraft::defaults(VehicleKind::FixedWing);
+        let s = FlightSettings {
+            turn_radius_m: a.turn_radius_m,
+            climb_deg: 12.0,
+            descent_deg: 12.0,
+            rtl_alt_above_home_m: None,
+            rtl_loiter_radius_m: 200.0,
+        };
+        let f = build_flight(&m, &a, &grid, &frame, &s).unwrap();
+        let helices: Vec<f64> = f
+            .pieces
+            .iter()
+            .filter_map(|p| match p {
+                Piece::Helix { helix, .. } => Some(helix.sweep_rad),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(helices.len(), 1, "{:?}", f.pieces);
+        helices[0]
+    }
+
+    #[test]
+    fn a_helix_whose_climb_ends_just_before_its_exit_circles_once_more() {
+        // The exit is a quarter turn on: 200 π / 2 = 314.16 m of arc. A climb over 250 m
+        // of arc (53.14 m at tan 12° = 0.21256) ends 64 m before it, more than the
+        // margin (0.1 x 250 + 5 = 30 m): the helix leaves there, a quarter turn.
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let t = 12f64.to_radians().tan();
+        let sweep = helix_sweep_rad(250.0 * t);
+        assert!((sweep - quarter).abs() < 1e-3, "{sweep}");
+        // Over 300 m of arc it ends 14 m before the exit, within the margin (35 m): an
+        // aircraft climbing a tenth slower misses it, and the model circles once more.
+        let sweep = helix_sweep_rad(300.0 * t);
+        assert!(
+            (sweep - (quarter + std::f64::consts::TAU)).abs() < 1e-3,
+            "{sweep}"
+        );
+        // Over 330 m it ends past the exit, and leaves at the next one, as before.
+        let sweep = helix_sweep_rad(330.0 * t);
+        assert!(
+            (sweep - (quarter + std::f64::consts::TAU)).abs() < 1e-3,
+            "{sweep}"
+        );
     }
 
     #[test]

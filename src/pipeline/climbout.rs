@@ -15,7 +15,8 @@ use crate::formats;
 use crate::mission::build::default_loiter_radius_m;
 use crate::mission::check::{CheckLimits, reach_m, step_of};
 use crate::mission::flight::{
-    Flight, FlightSettings, build_flight, fails_on_geometry, sure_to_fail_on_ground, tangent_angle,
+    Flight, FlightSettings, HELIX_EXIT_MARGIN_M, HELIX_EXIT_MARGIN_SHARE, build_flight,
+    fails_on_geometry, sure_to_fail_on_ground, sweep_to, tangent_angle,
 };
 use crate::mission::mission_check::{MissionCheck, MissionCheckError, check_mission_flight};
 use crate::mission::{Aircraft, AltFrame, Firmware, Home, Mission, MissionItem, VehicleKind, cmd};
@@ -412,6 +413,8 @@ fn climb_outs_to(
         .max(0.1)
         .to_radians()
         .tan();
+    // The climb the flight model flies on a helix.
+    let helix_climb = ctx.settings.climb_deg.to_radians().tan();
     let top_alt = ctx.home.alt_amsl_m + a.takeoff_agl_m;
     let r = a.turn_radius_m;
     let d = a.takeoff_agl_m / a.max_climb_deg.to_radians().tan();
@@ -479,9 +482,22 @@ fn climb_outs_to(
             let exit = [c[0] + r * phi.cos(), c[1] + r * phi.sin()];
             let leg = (w[0] - exit[0]).hypot(w[1] - exit[1]);
             let lowest = (first_wp[2] - leg * climb).max(p_alt);
-            let mut alts = vec![first_wp[2].max(p_alt)];
-            if lowest < alts[0] - 1.0 {
-                alts.push(lowest);
+            // The most the helix climbs before its first exit heading with the flight
+            // model's margin (HELIX_EXIT_MARGIN_SHARE), and how much more each further
+            // circle climbs: a top between two of these leaves at the same exit.
+            let arc_m = sweep_to((p[1] - c[1]).atan2(p[0] - c[0]), phi, sign) * r;
+            let per_m = helix_climb / (1.0 + HELIX_EXIT_MARGIN_SHARE);
+            let at_exit = p_alt + (arc_m - HELIX_EXIT_MARGIN_M).max(0.0) * per_m;
+            let per_circle = std::f64::consts::TAU * r * per_m;
+            let top = first_wp[2].max(p_alt);
+            let mut alts = vec![top];
+            // The second top: the highest that leaves at the first exit from which the
+            // leg after it can climb the rest (to `lowest`): as short a helix as the
+            // least climb, with the most height.
+            let circles = ((lowest - at_exit) / per_circle).ceil().max(0.0);
+            let second = at_exit + circles * per_circle;
+            if second < top - 1.0 {
+                alts.push(second);
             }
             for alt in alts {
                 let Some(item) = ctx.nav(
