@@ -32,6 +32,15 @@ again). Its length is the fair bound for a fixed wing, as far as RRT* converges 
 time limit (an estimate from above of the airplane's optimum, not a proof). It writes
 ompl_results_airplane.json.
 
+With --airplane --from-ground the airplane leaves the ground at the start, as the
+mission's take-off does, instead of starting at the clearance above it: past the 30 m
+launch field the height it needs above the ground grows at 0.24 x tan(limit) with its
+distance from the start (the straight line, never more than the distance flown) up to
+the clearance, the rule mavplan's check holds a fixed wing's climb-out to
+(docs/mission.md). Where a mission climbs at the limit from the start, starting at the
+clearance saves clearance / tan(limit) of run (376 m for 80 m at 12°), which no fixed
+wing has. It writes ompl_results_airplane_ground.json.
+
 Lengths are 3-D, in the metric frame's metres. Time to first solution is wall time
 from solve() to OMPL's first solution callback.
 
@@ -95,6 +104,10 @@ class Terrain:
         self.slopes = slopes
         self.clearance = clearance
         self.ceiling = ceiling
+        # From the ground (--from-ground): the launch point and the rise over run at
+        # which the height needed above the ground grows from it (see need()).
+        self.launch = None
+        self.grow = 0.0
         self.step = grid.cell_m / 2
         h = grid.h
         if lateral_margin > 0:
@@ -109,10 +122,21 @@ class Terrain:
             self.g = demgrid.MetricGrid(grid.name, grid.path, grid.srs, grid.x0, grid.y0,
                                         grid.cell_m, h)
 
+    def need(self, x, y):
+        """The height needed above the ground: the clearance, or from the ground the
+        rule of mavplan's check for a fixed wing's climb-out (docs/mission.md): past
+        the 30 m launch field it grows at `grow` with the distance flown from the
+        launch until it reaches the clearance. The straight-line distance stands for
+        the distance flown, which is never shorter, so the rule is never stricter."""
+        if self.launch is None:
+            return self.clearance
+        d = np.hypot(np.asarray(x) - self.launch[0], np.asarray(y) - self.launch[1])
+        return np.minimum(self.clearance, self.grow * np.maximum(0.0, d - LAUNCH_FIELD_M))
+
     def ok(self, x, y, z) -> np.ndarray:
         ground = self.g.sample(x, y)
         with np.errstate(invalid="ignore"):
-            return (~np.isnan(ground)) & (z >= ground + self.clearance) & (z <= self.ceiling)
+            return (~np.isnan(ground)) & (z >= ground + self.need(x, y)) & (z <= self.ceiling)
 
     def state_ok(self, s) -> bool:
         # One state: the same bilinear rule as demgrid.bilinear, in plain Python (numpy's
@@ -141,7 +165,7 @@ class Terrain:
                 if v != v:  # NaN: a void or outside carries weight
                     return False
                 ground += w * v
-        return bool(z >= ground + self.clearance)
+        return bool(z >= ground + float(self.need(s[0], s[1])))
 
     def motion_ok(self, a, b) -> bool:
         if self.slopes is not None:
@@ -157,6 +181,10 @@ class Terrain:
 
 
 AIRPLANE_GOAL_HEADINGS = 8
+# mavplan's check: the launch field (the lateral margin), and the share of the climb
+# gradient at which a fixed wing's climb-out needs height above the ground.
+LAUNCH_FIELD_M = 30.0
+CLIMB_OUT_CLEARANCE_SHARE = 0.24
 
 
 def climb_limits_deg(spec: dict) -> tuple[float, float]:
@@ -176,7 +204,7 @@ PLANNERS = {"bitstar": og.BITstar, "informed-rrtstar": og.InformedRRTstar,
 
 def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float,
           climb_limits: bool = False, planner_name: str = "bitstar",
-          airplane: bool = False) -> dict:
+          airplane: bool = False, from_ground: bool = False) -> dict:
     spec = tomllib.loads(spec_path.read_text())
     name = dem_name_of(spec_path, spec)
     grid = demgrid.load(name)
@@ -193,6 +221,12 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     sg = grid.from_wgs84(np.array([lonlat("start"), lonlat("goal")]))
     ground = grid.sample(sg[:, 0], sg[:, 1])
     start_z = float(ground[0]) + takeoff_agl_m(spec)
+    if from_ground:
+        # A fixed wing leaves the ground at the start, as mavplan's mission does, and
+        # climbs out under the check's rule (Terrain.need).
+        start_z = float(ground[0]) + 0.1  # a decimetre up, for the rounding
+        terrain.launch = (float(sg[0, 0]), float(sg[0, 1]))
+        terrain.grow = CLIMB_OUT_CLEARANCE_SHARE * math.tan(math.radians(min(climb_limits_deg(spec))))
 
     if airplane:
         # The Dubins airplane (Owen, Beard and McLain 2015): turns at no less than the
@@ -204,7 +238,8 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
         space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
     rows, cols = grid.h.shape
-    lo = [grid.x0, grid.y0 - rows * grid.cell_m, float(np.nanmin(grid.h)) + clearance]
+    lo = [grid.x0, grid.y0 - rows * grid.cell_m,
+          float(np.nanmin(grid.h)) + (0.0 if from_ground else clearance)]
     hi = [grid.x0 + cols * grid.cell_m, grid.y0, ceiling]
     for i in range(3):
         bounds.setLow(i, lo[i])
@@ -229,7 +264,7 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
 
     result = dict(spec=spec_path.name, spec_sha256=spec_sha256(spec_path, airplane), dem=name, time_limit_s=time_limit_s, seed=seed,
                   lateral_margin_m=lateral_margin, climb_limits_deg=limits,
-                  planner=planner_name,
+                  planner=planner_name, from_ground=from_ground,
                   solved=False, length_m=None,
                   first_solution_s=None, start_z_m=round(start_z, 2))
     start = space.allocState()
@@ -349,6 +384,10 @@ def main() -> None:
                     help="fixed wings only: the Dubins airplane (OMPL's OwenStateSpace) "
                          "from the take-off heading, turning at the turn radius and "
                          "climbing within the limit; RRT*")
+    ap.add_argument("--from-ground", action="store_true",
+                    help="with --airplane: start on the ground at the start, the height "
+                         "needed above the ground growing as mavplan's check has it on a "
+                         "fixed wing's climb-out; writes ompl_results_airplane_ground.json")
     ap.add_argument("--planner", choices=sorted(PLANNERS), default=None,
                     help="default bitstar, informed-rrtstar with --climb-limits, rrtstar "
                          "with --airplane")
@@ -356,11 +395,14 @@ def main() -> None:
                     help="default ompl_results.json, or ompl_results_climb.json with "
                          "--climb-limits")
     args = ap.parse_args()
+    if args.from_ground and not args.airplane:
+        ap.error("--from-ground needs --airplane")
     if args.planner is None:
         args.planner = ("rrtstar" if args.airplane
                         else "informed-rrtstar" if args.climb_limits else "bitstar")
     if args.out is None:
-        args.out = HERE / ("ompl_results_airplane.json" if args.airplane
+        args.out = HERE / ("ompl_results_airplane_ground.json" if args.from_ground
+                           else "ompl_results_airplane.json" if args.airplane
                            else "ompl_results_climb.json" if args.climb_limits
                            else "ompl_results.json")
     specs = args.specs or sorted((HERE / "missions").glob("*.toml"))
@@ -386,9 +428,10 @@ def main() -> None:
                 and r["lateral_margin_m"] == args.lateral_margin
                 and bool(r.get("climb_limits_deg")) == (args.climb_limits or args.airplane)
                 and r.get("planner", "bitstar") == args.planner
-                and r.get("spec_sha256") == spec_sha256(p, args.airplane)):
+                and r.get("spec_sha256") == spec_sha256(p, args.airplane)
+                and r.get("from_ground", False) == args.from_ground):
             r = solve(p, args.time_limit, args.seed, args.lateral_margin, args.climb_limits,
-                      args.planner, args.airplane)
+                      args.planner, args.airplane, args.from_ground)
         results.append(r)
         print(f"{p.name}: solved={r['solved']} length_m={r['length_m']} "
               f"first={r['first_solution_s']}", flush=True)
@@ -401,7 +444,10 @@ def main() -> None:
                      + ("; Dubins-airplane motions (OwenStateSpace: the turn radius, the "
                         "smaller of the climb and descent limits as the pitch limit) from "
                         "the take-off heading, to the goal on any of 8 headings"
-                        if args.airplane else ""),
+                        if args.airplane else "")
+                     + ("; from the ground at the start, the height needed above the "
+                        "ground growing at 0.24 x tan(limit) past 30 m from it up to the "
+                        "clearance" if args.from_ground else ""),
             motion_step="half a DEM cell", results=sorted(
                 ({**done, **{r["spec"]: r for r in results}}).values(),
                 key=lambda r: r["spec"]))

@@ -106,6 +106,10 @@ def main() -> None:
     ap.add_argument("--ompl-airplane", type=Path, default=HERE / "ompl_results_airplane.json",
                     help="the Dubins-airplane baseline (ompl_baseline.py --airplane), for "
                          "the fixed wings' third ratio")
+    ap.add_argument("--ompl-airplane-ground", type=Path,
+                    default=HERE / "ompl_results_airplane_ground.json",
+                    help="the Dubins airplane from the ground (ompl_baseline.py --airplane "
+                         "--from-ground), for the fixed wings' fourth ratio")
     ap.add_argument("--merge", nargs="+", type=Path, metavar="RUNS_JSON",
                     help="plan nothing: summarize these runs files under --label, a later "
                          "file's run replacing an earlier one of the same spec, variant, "
@@ -222,7 +226,8 @@ def main() -> None:
              command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]),
              load_average=os.getloadavg(), runs=runs), indent=1) + "\n")
     summary = summarize(runs, ompl, [s.name for s in specs], load_solved(args.ompl_climb),
-                        load_solved(args.ompl_airplane))
+                        load_solved(args.ompl_airplane),
+                        load_solved(args.ompl_airplane_ground))
     summary.update(label=args.label, commit=version,
                    command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]))
     write_summary(results_dir, args.label, summary)
@@ -252,7 +257,8 @@ def merge(args) -> None:
     runs = list(by_key.values())
     specs = sorted({r["spec"] for r in runs})
     command = "python3 benches/corpus/run.py " + " ".join(sys.argv[1:])
-    summary = summarize(runs, ompl, specs, load_solved(args.ompl_climb), load_solved(args.ompl_airplane))
+    summary = summarize(runs, ompl, specs, load_solved(args.ompl_climb), load_solved(args.ompl_airplane),
+                        load_solved(args.ompl_airplane_ground))
     summary.update(label=args.label, commit=", ".join(str(s["commit"]) for s in sources),
                    command=command, merged_from=sources)
     write_summary(HERE / "results", args.label, summary)
@@ -266,9 +272,11 @@ def load_solved(path: Path) -> dict:
 
 
 def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
-              ompl_climb: dict | None = None, ompl_airplane: dict | None = None) -> dict:
+              ompl_climb: dict | None = None, ompl_airplane: dict | None = None,
+              ompl_airplane_ground: dict | None = None) -> dict:
     ompl_climb = ompl_climb or {}
     ompl_airplane = ompl_airplane or {}
+    ompl_airplane_ground = ompl_airplane_ground or {}
     plan_runs = [r for r in runs if r["variant"] in ("skeleton_alt", "auto")]
     solved = {s for s in spec_names if ompl.get(s, {}).get("solved")}
     out: dict = dict(missions=len(spec_names), ompl_solved=len(solved),
@@ -300,6 +308,16 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
         ratios_fw_airplane = [r["check"]["length_m"] / ompl_airplane[r["spec"]]["length_m"]
                               for r in passing
                               if r["dem"] in fixed and r["spec"] in ompl_airplane]
+        # The same airplane leaving the ground as the mission does: and the runs above
+        # 1.10 of plain OMPL's where that bound is itself above 1.10 of it (no fixed
+        # wing taking off there comes within 1.10, as far as RRT* converges).
+        ratios_fw_ground = [r["check"]["length_m"] / ompl_airplane_ground[r["spec"]]["length_m"]
+                            for r in passing
+                            if r["dem"] in fixed and r["spec"] in ompl_airplane_ground]
+        above = [r for r in passing if r.get("length_ratio", 0.0) > 1.10]
+        above_bound = [r for r in above if r["spec"] in ompl_airplane_ground
+                       and ompl_airplane_ground[r["spec"]]["length_m"]
+                       > 1.10 * ompl[r["spec"]]["length_m"]]
         # Every run against its own vehicle's fair bound: climb-limited for a fixed
         # wing, the plain baseline for a multirotor (which climbs vertically).
         ratios_fair = ratios_mr + ratios_fw_climb
@@ -343,6 +361,11 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
             length_ratio_p95_fixed_wing_airplane=pct(ratios_fw_airplane, 95),
             length_ratio_fixed_wing_airplane_n=len(ratios_fw_airplane),
             fixed_wing_shorter_than_airplane=sum(x < 1.0 for x in ratios_fw_airplane),
+            length_ratio_median_fixed_wing_airplane_ground=pct(ratios_fw_ground, 50),
+            length_ratio_p95_fixed_wing_airplane_ground=pct(ratios_fw_ground, 95),
+            length_ratio_fixed_wing_airplane_ground_n=len(ratios_fw_ground),
+            runs_above_1_10=len(above),
+            runs_above_1_10_bound_above=len(above_bound) if ompl_airplane_ground else None,
             length_ratio_median_fair=pct(ratios_fair, 50) if fair_complete else None,
             length_ratio_p95_fair=pct(ratios_fair, 95) if fair_complete else None,
             min_margin_m=min(margins) if margins else None,
@@ -420,6 +443,13 @@ def markdown(s: dict) -> str:
         "length_ratio_p95_fixed_wing_airplane")
     row("fixed-wing runs shorter than the Dubins-airplane OMPL (its RRT* not converged)",
         "fixed_wing_shorter_than_airplane", "{}")
+    row("length / Dubins airplane from the ground (the take-off's climb too), median, "
+        "fixed wing", "length_ratio_median_fixed_wing_airplane_ground")
+    row("length / Dubins airplane from the ground, 95th percentile, fixed wing",
+        "length_ratio_p95_fixed_wing_airplane_ground")
+    row("runs above 1.10 of OMPL's", "runs_above_1_10", "{}")
+    row("of those, where the airplane from the ground is itself above 1.10 of OMPL's",
+        "runs_above_1_10_bound_above", "{}")
     row("length / each vehicle's bound (climb-limited for fixed wings), median",
         "length_ratio_median_fair")
     row("length / each vehicle's bound, 95th percentile", "length_ratio_p95_fair")

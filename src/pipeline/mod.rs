@@ -308,11 +308,13 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
         r.aircraft.turn_radius_m.max(1.0),
     );
     req.lateral_margin_m = r.lateral_margin_m + t.grid.cell_m();
-    // A multirotor flies a corner whose fillet does not fit on a tighter arc
-    // (`FlightPath::tightening`, as the waypoint step and the check model it): its
-    // curve needs no room to spare at the turn radius.
+    // A multirotor flies a corner whose fillet does not fit on a tighter arc, down to
+    // turning on the spot (`FlightPath::tightening`, as the waypoint step and the
+    // check model it): its curve has no curvature limit. (Held to the turn radius,
+    // every short way round tujunga-07 failed on a few sharp samples, and it flew
+    // 1.13 of OMPL's length instead of 1.07.)
     if r.aircraft.kind == VehicleKind::Multirotor {
-        req.turn_check_factor = 1.0;
+        req.turn_check_factor = 0.0;
     }
     // The curve keeps the aircraft's slope limits, as the waypoint step does; in the
     // terrain frame neither limits the AMSL slope (the aircraft climbs with the ground).

@@ -84,8 +84,9 @@ pub struct PlanRequest {
     /// Ground within this distance either side of the track counts for the clearance.
     pub lateral_margin_m: f64,
     /// Curvature is checked against the turn radius times this
-    /// ([`TURN_RADIUS_CHECK_FACTOR`] by default); 1 for a vehicle that flies a corner
-    /// tighter where its fillet does not fit (a multirotor), which needs no room to spare.
+    /// ([`TURN_RADIUS_CHECK_FACTOR`] by default); 0 (no curvature limit) for a vehicle
+    /// that slows down for a corner tighter than its turn radius (a multirotor): the
+    /// radius still shapes its candidates' fillets.
     pub turn_check_factor: f64,
     /// Steepest climb and descent the curve may have, degrees (`None`: no limit; in the
     /// terrain frame the waypoint step has none either).
