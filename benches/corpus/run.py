@@ -308,16 +308,12 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
         ratios_fw_airplane = [r["check"]["length_m"] / ompl_airplane[r["spec"]]["length_m"]
                               for r in passing
                               if r["dem"] in fixed and r["spec"] in ompl_airplane]
-        # The same airplane leaving the ground as the mission does: and the runs above
-        # 1.10 of plain OMPL's where that bound is itself above 1.10 of it (no fixed
-        # wing taking off there comes within 1.10, as far as RRT* converges).
+        # The same airplane leaving the ground as the mission does (RRT*'s answer in
+        # its time limit: an estimate from above, like the airplane's).
         ratios_fw_ground = [r["check"]["length_m"] / ompl_airplane_ground[r["spec"]]["length_m"]
                             for r in passing
                             if r["dem"] in fixed and r["spec"] in ompl_airplane_ground]
         above = [r for r in passing if r.get("length_ratio", 0.0) > 1.10]
-        above_bound = [r for r in above if r["spec"] in ompl_airplane_ground
-                       and ompl_airplane_ground[r["spec"]]["length_m"]
-                       > 1.10 * ompl[r["spec"]]["length_m"]]
         # Every run against its own vehicle's fair bound: climb-limited for a fixed
         # wing, the plain baseline for a multirotor (which climbs vertically).
         ratios_fair = ratios_mr + ratios_fw_climb
@@ -365,7 +361,6 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
             length_ratio_p95_fixed_wing_airplane_ground=pct(ratios_fw_ground, 95),
             length_ratio_fixed_wing_airplane_ground_n=len(ratios_fw_ground),
             runs_above_1_10=len(above),
-            runs_above_1_10_bound_above=len(above_bound) if ompl_airplane_ground else None,
             length_ratio_median_fair=pct(ratios_fair, 50) if fair_complete else None,
             length_ratio_p95_fair=pct(ratios_fair, 95) if fair_complete else None,
             min_margin_m=min(margins) if margins else None,
@@ -444,12 +439,11 @@ def markdown(s: dict) -> str:
     row("fixed-wing runs shorter than the Dubins-airplane OMPL (its RRT* not converged)",
         "fixed_wing_shorter_than_airplane", "{}")
     row("length / Dubins airplane from the ground (the take-off's climb too), median, "
-        "fixed wing", "length_ratio_median_fixed_wing_airplane_ground")
-    row("length / Dubins airplane from the ground, 95th percentile, fixed wing",
+        "fixed-wing runs of the missions it was run for", "length_ratio_median_fixed_wing_airplane_ground")
+    row("length / Dubins airplane from the ground, 95th percentile",
         "length_ratio_p95_fixed_wing_airplane_ground")
+    row("fixed-wing runs against the airplane from the ground", "length_ratio_fixed_wing_airplane_ground_n", "{}")
     row("runs above 1.10 of OMPL's", "runs_above_1_10", "{}")
-    row("of those, where the airplane from the ground is itself above 1.10 of OMPL's",
-        "runs_above_1_10_bound_above", "{}")
     row("length / each vehicle's bound (climb-limited for fixed wings), median",
         "length_ratio_median_fair")
     row("length / each vehicle's bound, 95th percentile", "length_ratio_p95_fair")
