@@ -35,6 +35,18 @@ thread_local! {
         const { std::cell::RefCell::new(Vec::new()) };
 }
 
+/// How many positions [`LocalFrame::to_local`] remembers per thread before it starts
+/// over (a mission has tens of them, its variants a few thousand).
+const TO_LOCAL_MEMO_MAX: usize = 1 << 14;
+
+type ToLocalMemo =
+    std::collections::HashMap<(u64, u64, u64), (f64, f64), foldhash::fast::FixedState>;
+
+thread_local! {
+    static TO_LOCAL_MEMO: std::cell::RefCell<ToLocalMemo> =
+        std::cell::RefCell::new(ToLocalMemo::default());
+}
+
 /// Runs `f` with this thread's transforms for `frame`, made from its WKT if the thread
 /// has none yet.
 fn with_transform<T>(
@@ -163,9 +175,23 @@ impl LocalFrame {
         self.epsg
     }
 
-    /// WGS84 -> local metres (easting, northing).
+    /// WGS84 -> local metres (easting, northing). Remembered per thread: the mission
+    /// step builds the flights of thousands of climb-out variants, which share all but
+    /// their first few positions, and one GDAL call per position was a tenth of a
+    /// plan's time (Rainier). The same position gives the same bits either way.
     pub fn to_local(&self, p: Wgs84) -> Result<(f64, f64), TerrainError> {
-        Ok(self.to_local_many(&[p])?[0])
+        let key = (self.id, p.lat_deg.to_bits(), p.lon_deg.to_bits());
+        if let Some(xy) = TO_LOCAL_MEMO.with_borrow(|m| m.get(&key).copied()) {
+            return Ok(xy);
+        }
+        let xy = self.to_local_many(&[p])?[0];
+        TO_LOCAL_MEMO.with_borrow_mut(|m| {
+            if m.len() >= TO_LOCAL_MEMO_MAX {
+                m.clear();
+            }
+            m.insert(key, xy);
+        });
+        Ok(xy)
     }
 
     /// Many WGS84 positions at once (one GDAL call).
@@ -187,6 +213,20 @@ impl LocalFrame {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_remembered_position_is_the_one_gdal_gives_and_frames_do_not_share_them() {
+        let p = Wgs84::new(46.85, -121.76).unwrap();
+        let utm = LocalFrame::utm_for(p).unwrap();
+        let first = utm.to_local(p).unwrap();
+        assert_eq!(utm.to_local(p).unwrap(), first);
+        assert_eq!(utm.to_local_many(&[p]).unwrap()[0], first);
+        // Another frame (the next UTM zone east) converts the same position afresh.
+        let east = LocalFrame::from_srs(SpatialRef::from_epsg(32611).unwrap()).unwrap();
+        let there = east.to_local(p).unwrap();
+        assert_eq!(there, east.to_local_many(&[p]).unwrap()[0]);
+        assert!((there.0 - first.0).abs() > 1000.0, "{there:?} {first:?}");
+    }
 
     #[test]
     fn utm_zone_selection() {
