@@ -328,8 +328,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--per-dem", type=int, default=20)
     ap.add_argument("--dems", nargs="*", default=list(demgrid.DEMS))
+    ap.add_argument("--out-dir", type=Path, default=MISSIONS,
+                    help="a directory beside missions/ (the specs name the DEM by a path "
+                         "relative to it), e.g. missions-heldout/ for missions drawn with "
+                         "another seed that the planner was never tuned on")
     args = ap.parse_args()
-    MISSIONS.mkdir(exist_ok=True)
+    out_dir = args.out_dir.resolve()
+    if out_dir.parent != HERE:
+        ap.error(f"--out-dir must be a directory in {HERE}")
+    out_dir.mkdir(exist_ok=True)
     for i, name in enumerate(demgrid.DEMS):
         if name not in args.dems:
             continue
@@ -344,7 +351,7 @@ def main() -> None:
         for k, m in enumerate(missions):
             lonlat = dict(start=ll[k, 0], direction=ll[k, 1], goal=ll[k, 2])
             spec_name = f"{name}-{k + 1:02d}"
-            (MISSIONS / f"{spec_name}.toml").write_text(
+            (out_dir / f"{spec_name}.toml").write_text(
                 spec_text(spec_name, name, m, lonlat, prof, args.seed))
         print(f"{name}: {len(missions)} missions")
 

@@ -52,9 +52,28 @@ pub(super) fn fly_an_alternate(
         }
         // An alternate that cannot be made a mission, or fails its check, is passed
         // over: the cheapest curve's mission (or refusal) stands.
-        let Ok(Some(c)) = mission_shorter_than(t, r, &a.samples_m, ok.then_some(len_m)) else {
+        let made = mission_shorter_than(t, r, &a.samples_m, ok.then_some(len_m));
+        let Ok(Some(c)) = made else {
+            tracing::debug!(
+                "alternate curve {i} (at {:.0} m): {}",
+                a.skeleton_alt_amsl_m,
+                match made {
+                    Err(e) => format!("its mission cannot be made: {e}"),
+                    _ => "no mission flies less".to_string(),
+                }
+            );
             continue;
         };
+        if !c.check.ok() {
+            tracing::debug!(
+                "alternate curve {i} (at {:.0} m): its mission fails: {}",
+                a.skeleton_alt_amsl_m,
+                c.check
+                    .problems
+                    .first()
+                    .map_or(String::new(), |p| p.message.clone())
+            );
+        }
         if c.check.ok() && (!ok || c.check.flown_length_3d_m < len_m) {
             tracing::debug!(
                 "alternate curve {i} (candidate {:?} at {:.0} m, at least {least_m:.0} m): {:.0} m \
