@@ -859,8 +859,7 @@ pub fn plan_route_with_progress(
     route.times.slices_s = slices_s;
     route.notes = notes;
     if !route.feasible {
-        let cost_params = cost_params(req);
-        let (binding, at) = binding_of(&route.cost, &cost_params);
+        let (binding, at) = binding_of(&route.cost, &checked_cost_params(req));
         return Err(PlanError::NoFeasibleRoute {
             j_res: route.cost.j_res,
             binding,
@@ -870,6 +869,18 @@ pub fn plan_route_with_progress(
         });
     }
     Ok(route)
+}
+
+/// The limits the planner holds its curves to: curvature a little tighter than the
+/// turn radius (none for a multirotor, `turn_check_factor`), slopes a little inside the
+/// limits, so the waypoint step never meets a turn or a slope it cannot fly (see the
+/// constants). A refusal names what binds against these, the limits the curve failed.
+fn checked_cost_params(req: &PlanRequest) -> CostParams {
+    let mut cost = cost_params(req);
+    cost.turn_radius_m = req.turn_check_factor * req.turn_radius_m;
+    cost.max_climb_deg = req.max_climb_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
+    cost.max_descent_deg = req.max_descent_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
+    cost
 }
 
 fn cost_params(req: &PlanRequest) -> CostParams {
@@ -896,13 +907,7 @@ fn plan_slices(
 ) -> Result<RouteLocal, PlanError> {
     let mut times = StageTimes::default();
     let rho = TURN_RADIUS_FILLET_FACTOR * req.turn_radius_m;
-    // Curvature is checked a little tighter than the turn radius, slopes a little
-    // inside the limits, so the waypoint step never meets a turn or a slope it cannot
-    // fly (see the constants).
-    let mut cost = cost_params(req);
-    cost.turn_radius_m = req.turn_check_factor * req.turn_radius_m;
-    cost.max_climb_deg = req.max_climb_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
-    cost.max_descent_deg = req.max_descent_deg.map(|d| (d - SLOPE_MARGIN_DEG).max(0.1));
+    let cost = checked_cost_params(req);
     let (x0, y0, x1, y1) = grid.extent_m();
     let cell = grid.cell_m() * resample_factor(grid, req.cell_m) as f64;
     let disturb_xy = 3.0 * cell;
@@ -1391,6 +1396,52 @@ mod tests {
                 assert!((5_875.0..6_125.0).contains(&s[0][1]), "{:?}", s[0]);
             }
         }
+    }
+
+    #[test]
+    fn a_refusal_names_the_limit_the_curve_was_held_to() {
+        // A curve that clears the ground, turns at 120 m and climbs at 20°, refused: for
+        // a multirotor (no curvature limit) with a 150 m turn radius and a 10° climb
+        // limit the slope binds, not the turn.
+        let mut req = request();
+        req.turn_radius_m = 150.0;
+        req.turn_check_factor = 0.0;
+        req.max_climb_deg = Some(10.0);
+        let c = CostTerms {
+            j1: 0.0,
+            j2: 0.0,
+            j3: 0.1,
+            j_res: 0.1 / 3.0,
+            j4: 0.1,
+            j5: 0.5,
+            j_cost: 0.2,
+            fitness: 1.0 + 0.1 / 3.0,
+            feasible: false,
+            length_m: 5000.0,
+            min_agl_m: req.clearance_m + 50.0,
+            worst_xy_m: [0.0; 2],
+            min_clearance_m: req.clearance_m + 50.0,
+            min_clearance_xy_m: [0.0; 2],
+            min_radius_m: 120.0,
+            min_radius_xy_m: [0.0; 2],
+            steepest_deg: 20.0,
+            steepest_xy_m: [0.0; 2],
+            max_alt_m: req.ceiling_amsl_m - 10.0,
+            min_alt_m: req.floor_amsl_m + 10.0,
+        };
+        let (b, _) = binding_of(&c, &checked_cost_params(&req));
+        assert!(matches!(b, Binding::Slope { .. }), "{b:?}");
+        // A fixed wing is held to 1.1 x 150 = 165 m: a curve at 160 m binds on its turn.
+        req.turn_check_factor = TURN_RADIUS_CHECK_FACTOR;
+        let c = CostTerms {
+            min_radius_m: 160.0,
+            ..c
+        };
+        let (b, _) = binding_of(&c, &checked_cost_params(&req));
+        assert!(
+            matches!(b, Binding::TurnRadius { radius_m } if radius_m == 160.0),
+            "{b:?}"
+        );
     }
 
     #[test]
