@@ -51,38 +51,33 @@ pub(super) fn fly_an_alternate(
             continue;
         }
         // An alternate that cannot be made a mission, or fails its check, is passed
-        // over: the cheapest curve's mission (or refusal) stands.
+        // over: the cheapest curve's mission (or refusal) stands. Held to a flight to
+        // beat, a mission comes back only if it passes and flies less.
         let made = mission_shorter_than(t, r, &a.samples_m, ok.then_some(len_m));
-        let Ok(Some(c)) = made else {
-            tracing::debug!(
-                "alternate curve {i} (at {:.0} m): {}",
-                a.skeleton_alt_amsl_m,
-                match made {
-                    Err(e) => format!("its mission cannot be made: {e}"),
-                    _ => "no mission flies less".to_string(),
-                }
-            );
-            continue;
-        };
-        if !c.check.ok() {
-            tracing::debug!(
-                "alternate curve {i} (at {:.0} m): its mission fails: {}",
-                a.skeleton_alt_amsl_m,
+        let verdict = match &made {
+            Err(e) => format!("its mission cannot be made: {e}"),
+            Ok(None) => "no mission flies less".to_string(),
+            Ok(Some(c)) if !c.check.ok() => format!(
+                "its mission fails: {}",
                 c.check
                     .problems
                     .first()
                     .map_or(String::new(), |p| p.message.clone())
-            );
-        }
-        if c.check.ok() && (!ok || c.check.flown_length_3d_m < len_m) {
-            tracing::debug!(
-                "alternate curve {i} (candidate {:?} at {:.0} m, at least {least_m:.0} m): {:.0} m \
-                 flown in 3-D, against {:.0} m",
-                a.from_candidate,
-                a.skeleton_alt_amsl_m,
-                c.check.flown_length_3d_m,
-                len_m
-            );
+            ),
+            Ok(Some(c)) => format!(
+                "{:.0} m flown in 3-D, against {len_m:.0} m",
+                c.check.flown_length_3d_m
+            ),
+        };
+        tracing::debug!(
+            "alternate curve {i} (candidate {:?} at {:.0} m, at least {least_m:.0} m): {verdict}",
+            a.from_candidate,
+            a.skeleton_alt_amsl_m
+        );
+        if let Ok(Some(c)) = made
+            && c.check.ok()
+            && (!ok || c.check.flown_length_3d_m < len_m)
+        {
             best = Some((i, c));
         }
     }

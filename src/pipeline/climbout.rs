@@ -212,11 +212,10 @@ pub(crate) fn best_climb_out(
     let mut whole: Vec<Whole> = Vec::new();
     let mut screened_out: Vec<(usize, f64, Mission)> = Vec::new();
     for (len_m, cut, m) in keyed {
-        if shorter_than_m.is_some_and(|bound| len_m >= bound) {
-            tracing::debug!(
-                "no climb-out flies less than {:.0} m",
-                shorter_than_m.unwrap_or(0.0)
-            );
+        if let Some(bound) = shorter_than_m
+            && len_m >= bound
+        {
+            tracing::debug!("no climb-out flies less than {bound:.0} m");
             return Ok(None);
         }
         // Most climb-outs that fail the screen do so on their geometry (a turn its legs

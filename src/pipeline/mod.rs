@@ -523,7 +523,7 @@ fn mission_shorter_than(
     if shorter_than_m.is_none() && !made.iter().any(|u| u.check.ok()) {
         let whole = Altitudes::Ramps { split_from: 1 };
         let kinds = [(whole, RAMP_SHARES[0]), (whole, RAMP_SHARES[1])];
-        let (half, steeper) = both(kinds, shorter_than_m);
+        let (half, steeper) = both(kinds, None);
         keep(&mut made, &mut first_err, half, whole, kinds[0].1);
         keep(&mut made, &mut first_err, steeper, whole, kinds[1].1);
     }

@@ -30,19 +30,17 @@ pub struct LocalFrame {
 /// one or two frames, and one dropped from the cache is only made again.
 const TRANSFORMS_PER_THREAD: usize = 4;
 
-thread_local! {
-    static TRANSFORMS: std::cell::RefCell<Vec<(u64, std::rc::Rc<Wgs84Transform>)>> =
-        const { std::cell::RefCell::new(Vec::new()) };
-}
-
 /// How many positions [`LocalFrame::to_local`] remembers per thread before it starts
 /// over (a mission has tens of them, its variants a few thousand).
 const TO_LOCAL_MEMO_MAX: usize = 1 << 14;
 
+/// (frame id, latitude bits, longitude bits) -> local metres.
 type ToLocalMemo =
     std::collections::HashMap<(u64, u64, u64), (f64, f64), foldhash::fast::FixedState>;
 
 thread_local! {
+    static TRANSFORMS: std::cell::RefCell<Vec<(u64, std::rc::Rc<Wgs84Transform>)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
     static TO_LOCAL_MEMO: std::cell::RefCell<ToLocalMemo> =
         std::cell::RefCell::new(ToLocalMemo::default());
 }
