@@ -612,3 +612,68 @@ fn a_take_off_up_the_slope_is_refused_with_headings_that_clear_and_the_one_named
         String::from_utf8_lossy(&ok.stderr)
     );
 }
+
+/// Held-out corpus mission exploradores-07 (seed 2027), planned with the slice chosen
+/// by the planner: a fixed wing launched at 20°, up a valley floor that rises toward
+/// a ridge, with a void beside the basin. The take-off itself clears (no take-off
+/// hint), but no climb-out from it reaches the route, so `plan` refuses; it then says
+/// from which other take-off heading the same route flies, and the direction point it
+/// names plans a mission that passes. (Independently: OMPL's Dubins airplane from the
+/// ground, under the check's climb-out rule and the 30 m lateral margin, flies this
+/// mission in 15.3 km; `benches/corpus`.)
+#[test]
+fn a_route_no_climb_out_reaches_is_refused_with_a_heading_from_which_it_flies() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |direction: &str| {
+        Command::new(env!("CARGO_BIN_EXE_mavplan"))
+            .arg("plan")
+            .arg("--dem")
+            .arg(root().join("dem").join(EXPLORADORES.dem))
+            .args(["--start", "-46.554736,-73.323903", "--direction", direction])
+            .args(["--goal", "-46.610519,-73.210135", "--clearance", "100"])
+            .args([
+                "--ceiling",
+                "4020",
+                "--turn-radius",
+                "150",
+                "--vehicle",
+                "fixed-wing",
+            ])
+            .args([
+                "--firmware",
+                "px4",
+                "--frame",
+                "relative",
+                "--end",
+                "loiter",
+            ])
+            .args(["--seed", "1", "--no-pictures", "--name", "e07", "--out-dir"])
+            .arg(dir.path())
+            .output()
+            .unwrap()
+    };
+    let asked = run("-46.548295,-73.320728");
+    let err = String::from_utf8_lossy(&asked.stderr);
+    assert_eq!(asked.status.code(), Some(4), "{err}");
+    assert!(!dir.path().join("e07.plan").exists(), "{err}");
+    assert!(
+        !err.contains("hint: the take-off clears the ground"),
+        "the take-off itself clears: {err}"
+    );
+    let hint = err
+        .lines()
+        .find(|l| l.starts_with("hint: the route flies from the take-off heading"))
+        .unwrap_or_else(|| panic!("no route heading hint in: {err}"));
+    let named = hint
+        .split("direction = \"")
+        .nth(1)
+        .and_then(|s| s.split('"').next())
+        .unwrap_or_else(|| panic!("no direction point in: {hint}"));
+    let ok = run(named);
+    assert!(
+        ok.status.success(),
+        "{named}: {}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(dir.path().join("e07.plan").exists());
+}

@@ -109,6 +109,9 @@ class Terrain:
         self.launch = None
         self.grow = 0.0
         self.step = grid.cell_m / 2
+        # The ground itself, for the launch field: mavplan's check leaves the ground
+        # there (within the lateral margin of the launch) to the operator.
+        self.raw = grid
         h = grid.h
         if lateral_margin > 0:
             from scipy import ndimage
@@ -133,8 +136,19 @@ class Terrain:
         d = np.hypot(np.asarray(x) - self.launch[0], np.asarray(y) - self.launch[1])
         return np.minimum(self.clearance, self.grow * np.maximum(0.0, d - LAUNCH_FIELD_M))
 
+    def on_field(self, x, y):
+        """Whether (x, y) is on the launch field, where the margin does not apply."""
+        if self.launch is None:
+            return np.zeros(np.shape(x), dtype=bool)
+        d = np.hypot(np.asarray(x) - self.launch[0], np.asarray(y) - self.launch[1])
+        return d <= LAUNCH_FIELD_M
+
     def ok(self, x, y, z) -> np.ndarray:
         ground = self.g.sample(x, y)
+        if self.raw is not self.g:
+            field = self.on_field(x, y)
+            if np.any(field):
+                ground = np.where(field, self.raw.sample(x, y), ground)
         with np.errstate(invalid="ignore"):
             return (~np.isnan(ground)) & (z >= ground + self.need(x, y)) & (z <= self.ceiling)
 
@@ -144,7 +158,7 @@ class Terrain:
         z = s[2]
         if z > self.ceiling:
             return False
-        g = self.g
+        g = self.raw if bool(self.on_field(s[0], s[1])) else self.g
         h = g.h
         rows, cols = h.shape
         fx = (s[0] - g.x0) / g.cell_m - 0.5

@@ -1,5 +1,7 @@
 //! Which take-off headings a fixed wing could launch on from the start: what the
-//! operator is told when the heading they gave runs the take-off into the ground.
+//! operator is told when the heading they gave runs the take-off into the ground, or
+//! when the take-off clears but no climb-out from it reaches the route
+//! ([`route_heading_advice`]: the route re-made and checked whole from other headings).
 //!
 //! The rule is the check's own for a climb-out (`mission::check::GroundPhases`): on the
 //! launch site (within a DEM cell or the lateral margin of the start) the climb only
@@ -209,6 +211,74 @@ pub fn describe_headings(hs: &[TakeoffHeading]) -> Option<String> {
         first.direction.lon_deg,
         first.clear_run_m / 1000.0
     ))
+}
+
+/// Headings tried by [`route_heading_advice`] are at least this far from the one asked
+/// and from each other, and at most this many are tried.
+const ROUTE_TRY_STEP_DEG: f64 = 20.0;
+const ROUTE_TRIES: usize = 12;
+
+/// A fixed-wing mission refused with a take-off that clears the ground, re-made on
+/// other take-off headings with the same route: the nearest heading to the one asked
+/// (of those the take-off clears, [`ROUTE_TRY_STEP_DEG`] apart, at most
+/// [`ROUTE_TRIES`]) from which the whole mission passes its check, and what it flies;
+/// None when no such heading was found, or the take-off asked does not clear (then
+/// [`takeoff_advice`] says which do). The direction point is the operator's (a runway, the
+/// wind, a launch lane), so it is told, never changed: a heading up a valley floor that
+/// rises can leave no way to climb to the route, while the route flies from a heading
+/// down it (exploradores-07 of the held-out corpus: refused from 19°, 15.0 km flown from 315°).
+pub fn route_heading_advice(
+    t: &Terrain,
+    r: &MissionRequest,
+    curve_m: &[[f64; 3]],
+) -> Result<Option<String>, MissionError> {
+    if r.aircraft.kind != crate::mission::VehicleKind::FixedWing {
+        return Ok(None);
+    }
+    let Some(l) = Launch::of(t, r)? else {
+        return Ok(None);
+    };
+    if l.clear_run_m(l.asked) < l.run_m {
+        return Ok(None);
+    }
+    let asked_deg = l.asked[0].atan2(l.asked[1]).to_degrees().rem_euclid(360.0);
+    let apart = |a: f64, b: f64| {
+        let d = (a - b).rem_euclid(360.0);
+        d.min(360.0 - d)
+    };
+    let mut tried = vec![asked_deg];
+    for h in headings_from(t, &l)? {
+        if tried.len() > ROUTE_TRIES {
+            break;
+        }
+        if tried
+            .iter()
+            .any(|&b| apart(b, h.bearing_deg) < ROUTE_TRY_STEP_DEG - 1e-9)
+        {
+            continue;
+        }
+        tried.push(h.bearing_deg);
+        let mut other = r.clone();
+        other.direction = h.direction;
+        let c = super::mission_from_curve(t, &other, curve_m)?;
+        tracing::debug!(
+            "take-off heading {:.0}°: {}",
+            h.bearing_deg,
+            if c.check.ok() { "passes" } else { "fails" }
+        );
+        if c.check.ok() {
+            return Ok(Some(format!(
+                "the route flies from the take-off heading {:.0}° (direction = \"{:.5},{:.5}\"): \
+                 {:.2} km flown, checked whole; no climb-out from the {:.0}° asked reaches it",
+                h.bearing_deg,
+                h.direction.lat_deg,
+                h.direction.lon_deg,
+                c.check.flown_length_m / 1000.0,
+                asked_deg
+            )));
+        }
+    }
+    Ok(None)
 }
 
 #[cfg(test)]
