@@ -108,12 +108,7 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
             match takeoff_advice(&terrain, &job.request) {
                 Ok(Some(advice)) => errln!("hint: {advice}"),
                 Ok(None) => {
-                    if !a.quiet {
-                        errln!("trying the route from other take-off headings...");
-                    }
-                    if let Ok(Some(advice)) =
-                        route_heading_advice(&terrain, &job.request, &p.route_local.samples_m)
-                    {
+                    if let Ok(Some(advice)) = route_heading_advice(&terrain, &job.request, &p) {
                         errln!("hint: {advice}");
                     }
                 }

@@ -14,7 +14,7 @@ use crate::coords::Wgs84;
 use crate::mission::check::CLIMB_OUT_CLEARANCE_SHARE;
 use crate::terrain::Ground;
 
-use super::{MissionError, MissionRequest, Terrain};
+use super::{MissionError, MissionRequest, PlannedMission, Terrain};
 
 /// Headings are tried this far apart.
 const STEP_DEG: f64 = 5.0;
@@ -217,9 +217,12 @@ pub fn describe_headings(hs: &[TakeoffHeading]) -> Option<String> {
 /// and from each other, and at most this many are tried.
 const ROUTE_TRY_STEP_DEG: f64 = 20.0;
 const ROUTE_TRIES: usize = 12;
+/// The last item a climb-out's parts start at: NAV_TAKEOFF (0), DO_CHANGE_SPEED (1), a
+/// lead's waypoint (2) and a helix (3).
+const CLIMB_OUT_LAST_ITEM: usize = 3;
 
-/// A fixed-wing mission refused with a take-off that clears the ground, re-made on
-/// other take-off headings with the same route: the nearest heading to the one asked
+/// A fixed-wing mission refused on its climb-out with a take-off that clears the
+/// ground, re-made on other take-off headings with the same route: the nearest heading to the one asked
 /// (of those the take-off clears, [`ROUTE_TRY_STEP_DEG`] apart, at most
 /// [`ROUTE_TRIES`]) from which the whole mission passes its check, and what it flies;
 /// None when no such heading was found, or the take-off asked does not clear (then
@@ -230,11 +233,20 @@ const ROUTE_TRIES: usize = 12;
 pub fn route_heading_advice(
     t: &Terrain,
     r: &MissionRequest,
-    curve_m: &[[f64; 3]],
+    refused: &PlannedMission,
 ) -> Result<Option<String>, MissionError> {
-    if r.aircraft.kind != crate::mission::VehicleKind::FixedWing {
+    // Only where the flight fails on its climb-out: the take-off (item 0) or the legs,
+    // leads and helix from it onto the route (a climb-out's own items end by the
+    // fourth); a mission refused further on is not the heading's doing.
+    let on_climb_out = refused
+        .check
+        .parts
+        .iter()
+        .any(|p| !p.ok && p.from_item <= CLIMB_OUT_LAST_ITEM);
+    if r.aircraft.kind != crate::mission::VehicleKind::FixedWing || !on_climb_out {
         return Ok(None);
     }
+    let curve_m = &refused.route_local.samples_m;
     let Some(l) = Launch::of(t, r)? else {
         return Ok(None);
     };
