@@ -223,8 +223,8 @@ const CLIMB_OUT_LAST_ITEM: usize = 3;
 
 /// A fixed-wing mission refused on its climb-out with a take-off that clears the
 /// ground, re-made on other take-off headings with the same route: the nearest heading to the one asked
-/// (of those the take-off clears, [`ROUTE_TRY_STEP_DEG`] apart, at most
-/// [`ROUTE_TRIES`]) from which the whole mission passes its check, and what it flies;
+/// (of those the take-off clears, 20° apart, at most
+/// twelve) from which the whole mission passes its check, and what it flies;
 /// None when no such heading was found, or the take-off asked does not clear (then
 /// [`takeoff_advice`] says which do). The direction point is the operator's (a runway, the
 /// wind, a launch lane), so it is told, never changed: a heading up a valley floor that
