@@ -222,14 +222,15 @@ const ROUTE_TRIES: usize = 12;
 const CLIMB_OUT_LAST_ITEM: usize = 3;
 
 /// A fixed-wing mission refused on its climb-out with a take-off that clears the
-/// ground, re-made on other take-off headings with the same route: the nearest heading to the one asked
-/// (of those the take-off clears, 20° apart, at most
-/// twelve) from which the whole mission passes its check, and what it flies;
-/// None when no such heading was found, or the take-off asked does not clear (then
-/// [`takeoff_advice`] says which do). The direction point is the operator's (a runway, the
-/// wind, a launch lane), so it is told, never changed: a heading up a valley floor that
-/// rises can leave no way to climb to the route, while the route flies from a heading
-/// down it (exploradores-07 of the held-out corpus: refused from 19°, 15.0 km flown from 315°).
+/// ground, made again on other take-off headings with the same route: the nearest
+/// heading to the one asked (of those the take-off clears, 20° apart, at most twelve)
+/// from which the whole mission passes its check, and what it flies. None when no such
+/// heading was found, when the mission fails further on, or when the take-off asked
+/// does not clear (then [`takeoff_advice`] says which do). The direction point is the
+/// operator's (a runway, the wind, a launch lane), so it is told, never changed: a
+/// heading up a valley floor that rises can leave no way to climb to the route, while
+/// the route flies from a heading beside it (exploradores-07 of the held-out corpus:
+/// refused from 20°, 15.17 km flown from 40°).
 pub fn route_heading_advice(
     t: &Terrain,
     r: &MissionRequest,
