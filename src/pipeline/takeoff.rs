@@ -273,7 +273,11 @@ pub fn route_heading_advice(
         tried.push(h.bearing_deg);
         let mut other = r.clone();
         other.direction = h.direction;
-        let c = super::mission_from_curve(t, &other, curve_m)?;
+        // A heading whose mission cannot be made (no safe waypoints onto it) is one
+        // that does not fly; the others are still tried.
+        let Ok(c) = super::mission_from_curve(t, &other, curve_m) else {
+            continue;
+        };
         tracing::debug!(
             "take-off heading {:.0}°: {}",
             h.bearing_deg,
