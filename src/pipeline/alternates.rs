@@ -113,38 +113,10 @@ pub(super) fn fly_an_alternate(
 }
 
 /// About the least a fixed wing flies along `curve_m` (local, start first), for
-/// passing over curves whose missions cannot be the shorter without making them: the
-/// curve's horizontal length, or more where the ground under it rises faster than the
-/// aircraft climbs from the start: to be over a sample's ground (with the clearance,
-/// once beyond where the climb-out's growing height reaches it) it has flown at least
-/// that height over its climb gradient, and from there on at least the rest of the
-/// curve. A guide, not a bound: the climb-out may join the curve a little way along.
+/// passing over curves whose missions cannot be the shorter without making them
+/// ([`crate::plan::climb::least_flight_m`] over the DEM's own ground).
 fn least_flight_m(t: &Terrain, r: &MissionRequest, curve_m: &[[f64; 3]]) -> f64 {
-    let ground = t.ground();
-    let climb = r.aircraft.max_climb_deg.to_radians().tan().max(1e-6);
-    let Some(home_m) = curve_m
-        .first()
-        .and_then(|p| ground.elevation_m(p[0], p[1]).ok())
-    else {
-        return 0.0;
-    };
-    let full_from_m = ground.cell_m()
-        + r.clearance_m / (crate::mission::check::CLIMB_OUT_CLEARANCE_SHARE * climb);
-    let mut along_m = vec![0.0; curve_m.len()];
-    for i in 1..curve_m.len() {
-        let (a, b) = (curve_m[i - 1], curve_m[i]);
-        along_m[i] = along_m[i - 1] + (b[0] - a[0]).hypot(b[1] - a[1]);
-    }
-    let total_m = along_m.last().copied().unwrap_or(0.0);
-    curve_m
-        .iter()
-        .zip(&along_m)
-        .filter_map(|(p, &s)| {
-            let g = ground.elevation_m(p[0], p[1]).ok()?;
-            let need = g + if s >= full_from_m { r.clearance_m } else { 0.0 };
-            Some((need - home_m).max(0.0) / climb + (total_m - s))
-        })
-        .fold(total_m, f64::max)
+    crate::plan::climb::least_flight_m(t.ground(), curve_m, r.aircraft.max_climb_deg, r.clearance_m)
 }
 
 #[cfg(test)]

@@ -321,6 +321,9 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
     if r.frame != AltFrame::Terrain {
         req.max_climb_deg = Some(r.aircraft.max_climb_deg);
         req.max_descent_deg = Some(r.aircraft.max_descent_deg);
+        if r.aircraft.kind == VehicleKind::FixedWing {
+            req.climb_from_ground_deg = Some(r.aircraft.max_climb_deg);
+        }
     }
     r.planner.apply(&mut req);
     Ok(req)

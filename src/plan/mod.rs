@@ -8,6 +8,7 @@
 // with one index; iterator chains would hide the arithmetic the comments explain.
 #[allow(clippy::needless_range_loop)]
 pub mod bspline;
+pub mod climb;
 pub mod cost;
 pub mod ease;
 pub mod free;

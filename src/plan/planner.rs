@@ -92,6 +92,12 @@ pub struct PlanRequest {
     /// terrain frame the waypoint step has none either).
     pub max_climb_deg: Option<f64>,
     pub max_descent_deg: Option<f64>,
+    /// A fixed wing's climb from the ground at the start, degrees: one swarm more
+    /// starts from the feasible candidate that climb would fly the least along
+    /// ([`super::climb::least_flight_m`]), where that is another way than the cheapest
+    /// candidates' ([`climb_pick`]). `None` (a multirotor, which climbs vertically, or
+    /// the terrain frame): no such swarm.
+    pub climb_from_ground_deg: Option<f64>,
     /// Skeleton cell size; `None` = the DEM's own cells (see [`super::free`]).
     pub cell_m: Option<f64>,
     /// B-spline order K; `None` = [`DEFAULT_ORDER`] (cubic).
@@ -139,6 +145,7 @@ impl PlanRequest {
             turn_radius_m,
             lateral_margin_m: 0.0,
             turn_check_factor: TURN_RADIUS_CHECK_FACTOR,
+            climb_from_ground_deg: None,
             max_climb_deg: None,
             max_descent_deg: None,
             cell_m: None,
@@ -722,6 +729,37 @@ fn repair_picks(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Vec<usize
     pool
 }
 
+/// A swarm for the way a fixed wing climbing from the ground flies the least: the
+/// feasible candidate whose [`super::climb::least_flight_m`] (along its control
+/// polygon, read a cell apart) is the smallest, where that is another way than those
+/// `picked`. The cost sees a curve at its slice; the shortest at its slice often
+/// climbs over a crest the aircraft reaches only after a helix, while a way round
+/// climbs as it goes. The mission step weighs the curves' whole flights
+/// (`pipeline::alternates`), so this curve is handed over as an alternate.
+fn climb_pick(
+    grid: &ElevationGrid,
+    req: &PlanRequest,
+    scored: &[(Candidate, Vec<f64>)],
+    picked: &[usize],
+    climb_deg: f64,
+) -> Option<usize> {
+    let step_m = grid.cell_m();
+    let best = (0..scored.len())
+        .filter(|&i| scored[i].0.cost.feasible)
+        .map(|i| {
+            let path = super::climb::densified(&scored[i].0.control_points_m, step_m);
+            let least = super::climb::least_flight_m(grid, &path, climb_deg, req.clearance_m);
+            (least, i)
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?
+        .1;
+    (!picked.contains(&best)
+        && !picked
+            .iter()
+            .any(|&j| same_way(&scored[j].1, &scored[best].1)))
+    .then_some(best)
+}
+
 /// The candidates of one slice: (graph length, skeleton polyline S, D, pixels..., G).
 struct SliceCandidates {
     alt_m: f64,
@@ -1054,6 +1092,7 @@ fn plan_slices(
         patience: req.patience,
     };
     let base_alt = slices[0];
+    let mut climb_c: Option<usize> = None;
     let swarms: Vec<Option<usize>> = match req.init {
         Init::Skeleton => {
             // One swarm per way: a polyline that several slices shortcut to the same
@@ -1063,6 +1102,10 @@ fn plan_slices(
             // the swarm.
             let mut picked = one_per_way(&order_idx, &scored, req.optimize_best);
             picked.extend(repair_picks(&scored, &picked));
+            if let Some(deg) = req.climb_from_ground_deg {
+                climb_c = climb_pick(grid, req, &scored, &picked, deg);
+                picked.extend(climb_c);
+            }
             picked.into_iter().map(Some).collect()
         }
         _ => (0..req.optimize_best).map(|_| None).collect(),
@@ -1205,7 +1248,19 @@ fn plan_slices(
     others.sort_by(|a, b| a.cost.fitness.total_cmp(&b.cost.fitness));
     let mut route = to_route(won);
     route.candidates = scored.into_iter().map(|c| c.0).collect();
-    route.alternates = others.into_iter().take(ALTERNATES).map(to_route).collect();
+    // The climb swarm's curve (see `climb_pick`) is handed over too, beyond the
+    // cheapest others: its cost is not what it was chosen for.
+    let climb_at = climb_c.and_then(|c| others.iter().position(|f| f.from_candidate == Some(c)));
+    let climb_extra = match climb_at {
+        Some(i) if i >= ALTERNATES => Some(others.remove(i)),
+        _ => None,
+    };
+    route.alternates = others
+        .into_iter()
+        .take(ALTERNATES)
+        .chain(climb_extra)
+        .map(to_route)
+        .collect();
     Ok(route)
 }
 
