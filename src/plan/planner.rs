@@ -95,7 +95,7 @@ pub struct PlanRequest {
     /// A fixed wing's climb from the ground at the start, degrees: one swarm more
     /// starts from the feasible candidate that climb would fly the least along
     /// ([`super::climb::least_flight_m`]), where that is another way than the cheapest
-    /// candidates' ([`climb_pick`]). `None` (a multirotor, which climbs vertically, or
+    /// candidates' (`climb_pick`). `None` (a multirotor, which climbs vertically, or
     /// the terrain frame): no such swarm.
     pub climb_from_ground_deg: Option<f64>,
     /// Skeleton cell size; `None` = the DEM's own cells (see [`super::free`]).
