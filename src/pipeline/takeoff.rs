@@ -12,6 +12,7 @@
 
 use crate::coords::Wgs84;
 use crate::mission::check::CLIMB_OUT_CLEARANCE_SHARE;
+use crate::mission::mission_check::PartSummary;
 use crate::terrain::Ground;
 
 use super::{MissionError, MissionRequest, PlannedMission, Terrain};
@@ -221,6 +222,16 @@ const ROUTE_TRIES: usize = 12;
 /// lead's waypoint (2) and a helix (3).
 const CLIMB_OUT_LAST_ITEM: usize = 3;
 
+/// Whether a checked flight fails on its climb-out: a failing part that starts at the
+/// take-off (item 0) or at one of the climb-out's own items after it (the speed change,
+/// a lead, a helix: by the fourth item). A mission refused further on is not the
+/// heading's doing.
+fn fails_on_climb_out(parts: &[PartSummary]) -> bool {
+    parts
+        .iter()
+        .any(|p| !p.ok && p.from_item <= CLIMB_OUT_LAST_ITEM)
+}
+
 /// A fixed-wing mission refused on its climb-out with a take-off that clears the
 /// ground, made again on other take-off headings with the same route: the nearest
 /// heading to the one asked (of those the take-off clears, 20° apart, at most twelve)
@@ -236,15 +247,9 @@ pub fn route_heading_advice(
     r: &MissionRequest,
     refused: &PlannedMission,
 ) -> Result<Option<String>, MissionError> {
-    // Only where the flight fails on its climb-out: the take-off (item 0) or the legs,
-    // leads and helix from it onto the route (a climb-out's own items end by the
-    // fourth); a mission refused further on is not the heading's doing.
-    let on_climb_out = refused
-        .check
-        .parts
-        .iter()
-        .any(|p| !p.ok && p.from_item <= CLIMB_OUT_LAST_ITEM);
-    if r.aircraft.kind != crate::mission::VehicleKind::FixedWing || !on_climb_out {
+    if r.aircraft.kind != crate::mission::VehicleKind::FixedWing
+        || !fails_on_climb_out(&refused.check.parts)
+    {
         return Ok(None);
     }
     let curve_m = &refused.route_local.samples_m;
@@ -311,6 +316,37 @@ mod tests {
                 lon_deg: 2.0,
             },
         }
+    }
+
+    fn part(kind: &'static str, from_item: usize, to_item: usize, ok: bool) -> PartSummary {
+        PartSummary {
+            kind,
+            from_item,
+            to_item,
+            min_clearance_m: None,
+            at: None,
+            ok,
+        }
+    }
+
+    #[test]
+    fn only_a_flight_failing_on_its_climb_out_asks_for_other_headings() {
+        // exploradores-07's refusal: the leg from the take-off to the route's waypoint.
+        assert!(fails_on_climb_out(&[
+            part("takeoff", 0, 0, true),
+            part("leg", 0, 2, false),
+            part("leg", 4, 5, true),
+        ]));
+        // A helix (item 3) whose leg onto the route fails.
+        assert!(fails_on_climb_out(&[part("leg", 3, 4, false)]));
+        // A turn at the goal, the loiter there: not the heading's doing.
+        assert!(!fails_on_climb_out(&[
+            part("leg", 0, 2, true),
+            part("turn", 7, 7, false),
+            part("loiter", 9, 9, false),
+        ]));
+        // Nothing fails on a part (the fence or the rally points do).
+        assert!(!fails_on_climb_out(&[part("leg", 0, 2, true)]));
     }
 
     #[test]
