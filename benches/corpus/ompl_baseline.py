@@ -41,6 +41,12 @@ the clearance, the rule mavplan's check holds a fixed wing's climb-out to
 clearance saves clearance / tan(limit) of run (376 m for 80 m at 12°), which no fixed
 wing has. It writes ompl_results_airplane_ground.json.
 
+With --takeoff-run as well, the airplane starts where mavplan's NAV_TAKEOFF ends: it
+climbs straight ahead on the take-off heading at the limit to takeoff_agl (60 m, 282 m
+of run at 12°), as PX4 and ArduPlane fly a fixed-wing take-off, and is free to turn
+only from there; that run is added to its length. Without it the airplane turns from
+the first metre. It writes ompl_results_airplane_takeoff.json.
+
 Lengths are 3-D, in the metric frame's metres. Time to first solution is wall time
 from solve() to OMPL's first solution callback.
 
@@ -218,7 +224,8 @@ PLANNERS = {"bitstar": og.BITstar, "informed-rrtstar": og.InformedRRTstar,
 
 def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float,
           climb_limits: bool = False, planner_name: str = "bitstar",
-          airplane: bool = False, from_ground: bool = False) -> dict:
+          airplane: bool = False, from_ground: bool = False,
+          takeoff_run: bool = False) -> dict:
     spec = tomllib.loads(spec_path.read_text())
     name = dem_name_of(spec_path, spec)
     grid = demgrid.load(name)
@@ -278,7 +285,7 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
 
     result = dict(spec=spec_path.name, spec_sha256=spec_sha256(spec_path, airplane), dem=name, time_limit_s=time_limit_s, seed=seed,
                   lateral_margin_m=lateral_margin, climb_limits_deg=limits,
-                  planner=planner_name, from_ground=from_ground,
+                  planner=planner_name, from_ground=from_ground, takeoff_run=takeoff_run,
                   solved=False, length_m=None,
                   first_solution_s=None, start_z_m=round(start_z, 2))
     start = space.allocState()
@@ -289,6 +296,22 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
         # take-off line), as mavplan's flight starts.
         d = grid.from_wgs84(np.array([lonlat("direction")]))[0]
         start.setYaw(math.atan2(d[1] - sg[0, 1], d[0] - sg[0, 0]))
+    run_m = 0.0
+    if takeoff_run:
+        # From the top of the take-off climb, on its heading (the climb itself is the
+        # one mavplan's check holds to the launch rule, and its spec's take-off clears).
+        d = grid.from_wgs84(np.array([lonlat("direction")]))[0]
+        u = np.array([d[0] - sg[0, 0], d[1] - sg[0, 1]])
+        u = u / np.hypot(u[0], u[1])
+        climb = math.tan(math.radians(min(climb_limits_deg(spec))))
+        agl = spec.get("takeoff_agl", 60.0)
+        ground_run = agl / climb
+        start[0] = float(sg[0, 0] + u[0] * ground_run)
+        start[1] = float(sg[0, 1] + u[1] * ground_run)
+        start[2] = float(ground[0]) + agl
+        run_m = math.hypot(ground_run, agl)
+        result["takeoff_run_m"] = round(run_m, 1)
+        result["start_z_m"] = round(float(start[2]), 2)
     if not terrain.state_ok(start):
         result["error"] = "start state invalid"
         return result
@@ -377,8 +400,11 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
             result.update(turn_radius_m=float(spec["turn_radius"]), max_pitch_deg=min(limits))
         else:
             pts = points(path)
-        result.update(solved=True, length_m=round(path.length(), 1),
-                      bitstar_length_m=round(bitstar_len, 1),
+        if takeoff_run:
+            # The take-off climb before the planned path, from the ground at the start.
+            pts = [[float(sg[0, 0]), float(sg[0, 1]), float(ground[0])]] + pts
+        result.update(solved=True, length_m=round(path.length() + run_m, 1),
+                      bitstar_length_m=round(bitstar_len + run_m, 1),
                       first_solution_s=None if first[0] is None else round(first[0], 4),
                       vertices=vertices,
                       path_xyz=[[round(v, 1) for v in p] for p in pts])
@@ -408,14 +434,21 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None,
                     help="default ompl_results.json, or ompl_results_climb.json with "
                          "--climb-limits")
+    ap.add_argument("--takeoff-run", action="store_true",
+                    help="with --from-ground: the airplane starts at the top of the "
+                         "NAV_TAKEOFF climb on the take-off heading (its run added to the "
+                         "length); writes ompl_results_airplane_takeoff.json")
     args = ap.parse_args()
     if args.from_ground and not args.airplane:
         ap.error("--from-ground needs --airplane")
+    if args.takeoff_run and not args.from_ground:
+        ap.error("--takeoff-run needs --from-ground")
     if args.planner is None:
         args.planner = ("rrtstar" if args.airplane
                         else "informed-rrtstar" if args.climb_limits else "bitstar")
     if args.out is None:
-        args.out = HERE / ("ompl_results_airplane_ground.json" if args.from_ground
+        args.out = HERE / ("ompl_results_airplane_takeoff.json" if args.takeoff_run
+                           else "ompl_results_airplane_ground.json" if args.from_ground
                            else "ompl_results_airplane.json" if args.airplane
                            else "ompl_results_climb.json" if args.climb_limits
                            else "ompl_results.json")
@@ -443,9 +476,10 @@ def main() -> None:
                 and bool(r.get("climb_limits_deg")) == (args.climb_limits or args.airplane)
                 and r.get("planner", "bitstar") == args.planner
                 and r.get("spec_sha256") == spec_sha256(p, args.airplane)
-                and r.get("from_ground", False) == args.from_ground):
+                and r.get("from_ground", False) == args.from_ground
+                and r.get("takeoff_run", False) == args.takeoff_run):
             r = solve(p, args.time_limit, args.seed, args.lateral_margin, args.climb_limits,
-                      args.planner, args.airplane, args.from_ground)
+                      args.planner, args.airplane, args.from_ground, args.takeoff_run)
         results.append(r)
         print(f"{p.name}: solved={r['solved']} length_m={r['length_m']} "
               f"first={r['first_solution_s']}", flush=True)
@@ -461,7 +495,9 @@ def main() -> None:
                         if args.airplane else "")
                      + ("; from the ground at the start, the height needed above the "
                         "ground growing at 0.24 x tan(limit) past 30 m from it up to the "
-                        "clearance" if args.from_ground else ""),
+                        "clearance" if args.from_ground else "")
+                     + ("; from the top of the take-off climb on its heading (its run "
+                        "added)" if args.takeoff_run else ""),
             motion_step="half a DEM cell", results=sorted(
                 ({**done, **{r["spec"]: r for r in results}}).values(),
                 key=lambda r: r["spec"]))
