@@ -116,7 +116,7 @@ pub(super) fn fly_an_alternate(
 /// passing over curves whose missions cannot be the shorter without making them
 /// ([`crate::plan::climb::least_flight_m`] over the DEM's own ground).
 fn least_flight_m(t: &Terrain, r: &MissionRequest, curve_m: &[[f64; 3]]) -> f64 {
-    crate::plan::climb::least_flight_m(t.ground(), curve_m, r.aircraft.max_climb_deg, r.clearance_m)
+    crate::plan::climb::least_flight_m(t.ground(), curve_m, &super::ground_climb(r), r.clearance_m)
 }
 
 #[cfg(test)]

@@ -322,11 +322,19 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
         req.max_climb_deg = Some(r.aircraft.max_climb_deg);
         req.max_descent_deg = Some(r.aircraft.max_descent_deg);
         if r.aircraft.kind == VehicleKind::FixedWing {
-            req.climb_from_ground_deg = Some(r.aircraft.max_climb_deg);
+            req.climb_from_ground = Some(ground_climb(r));
         }
     }
     r.planner.apply(&mut req);
     Ok(req)
+}
+
+/// A fixed wing's climb from the ground as the mission check holds it.
+fn ground_climb(r: &MissionRequest) -> crate::plan::climb::GroundClimb {
+    crate::plan::climb::GroundClimb {
+        climb_deg: r.aircraft.max_climb_deg,
+        clearance_share: crate::mission::check::CLIMB_OUT_CLEARANCE_SHARE,
+    }
 }
 
 /// The planner alone: the route for a request, in local metres and in WGS84.

@@ -3,31 +3,42 @@
 //! than the aircraft climbs from the start is flown longer than it is (the mission
 //! step circles up to it). [`least_flight_m`] estimates how much longer.
 
-use crate::mission::check::CLIMB_OUT_CLEARANCE_SHARE;
 use crate::terrain::Ground;
 
-/// About the least a fixed wing climbing at `climb_deg` from the ground at the path's
+/// How a fixed wing climbs from the ground, as the mission check holds it (the caller
+/// gives the check's rule: the planner does not depend on the mission step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundClimb {
+    /// The steepest climb, degrees.
+    pub climb_deg: f64,
+    /// The share of the climb gradient at which the height needed above the ground
+    /// grows from the launch, up to the clearance (`mission::check`'s
+    /// `CLIMB_OUT_CLEARANCE_SHARE`).
+    pub clearance_share: f64,
+}
+
+/// About the least a fixed wing climbing as `c` says from the ground at the path's
 /// first point flies along `path_m` (local x, y, z; only x and y are read): the path's
 /// horizontal length, or more where the ground under it rises faster than that climb.
 /// To be over a point's ground (with `clearance_m`, once beyond where the climb-out's
-/// growing height reaches it, as the mission check holds it) it has flown at least that
-/// height over the climb gradient, and from there at least the rest of the path.
-/// Points over unknown ground are passed over. A guide, not a bound: the climb-out may
-/// join the path a little way along.
+/// growing height reaches it) it has flown at least that height over the climb
+/// gradient, and from there at least the rest of the path. Points over unknown ground
+/// are passed over. A guide, not a bound: the climb-out may join the path a little way
+/// along.
 pub fn least_flight_m(
     ground: &dyn Ground,
     path_m: &[[f64; 3]],
-    climb_deg: f64,
+    c: &GroundClimb,
     clearance_m: f64,
 ) -> f64 {
-    let climb = climb_deg.to_radians().tan().max(1e-6);
+    let climb = c.climb_deg.to_radians().tan().max(1e-6);
     let Some(home_m) = path_m
         .first()
         .and_then(|p| ground.elevation_m(p[0], p[1]).ok())
     else {
         return 0.0;
     };
-    let full_from_m = ground.cell_m() + clearance_m / (CLIMB_OUT_CLEARANCE_SHARE * climb);
+    let full_from_m = ground.cell_m() + clearance_m / (c.clearance_share.max(1e-6) * climb);
     let mut along_m = vec![0.0; path_m.len()];
     for i in 1..path_m.len() {
         let (a, b) = (path_m[i - 1], path_m[i]);
@@ -72,8 +83,13 @@ mod tests {
     use super::*;
     use crate::terrain::ElevationGrid;
 
-    /// A plain at 500 m (30 m cells, 9 km square) with a 1 km wide ridge 600 m high
-    /// across x from 3000 to 4000 m east of the grid's west edge.
+    const FIXED_WING: GroundClimb = GroundClimb {
+        climb_deg: 12.0,
+        clearance_share: 0.24,
+    };
+
+    /// A plain at 500 m (30 m cells, 9 km square) with a ridge 600 m high over the
+    /// columns from 3000 to 4020 m east of the grid's west edge.
     fn ridge() -> ElevationGrid {
         let n = 300;
         let mut z = vec![500.0f32; n * n];
@@ -88,20 +104,21 @@ mod tests {
     #[test]
     fn a_path_over_a_ridge_it_cannot_climb_to_is_flown_longer_by_the_climb() {
         let g = ridge();
-        // East along y = 4500 from x = 1000 to 8000 m: the ridge's west foot is 2 km
-        // (well, 2000-15 m: the cell edge at 3000 m, bilinear) from the start. At 12°
-        // the 600 m + 100 m clearance takes 700 / tan 12° = 3293 m of climb, then the
-        // path's rest from the ridge's first point on.
+        // East along y = 4500 from x = 1000 to 8000 m. The bilinear ground reaches the
+        // ridge's full height at its first pixel's centre, x = 3015 m, 2015 m along:
+        // past where the climb-out's height has grown to the 100 m clearance (30 m of
+        // launch field + 100 / (0.24 tan 12°) = 1990 m). At 12° the 600 m + 100 m
+        // take 700 / tan 12° = 3293 m of climb, then the path's rest from there on.
         let path = densified(&[[1000.0, 4500.0, 0.0], [8000.0, 4500.0, 0.0]], 10.0);
-        let l = least_flight_m(&g, &path, 12.0, 100.0);
+        let l = least_flight_m(&g, &path, &FIXED_WING, 100.0);
         let climb_m = 700.0 / 12f64.to_radians().tan();
-        // The first point at the full ridge height is at most a cell past its edge.
+        // Within a cell of that point.
         let lo = climb_m + (8000.0 - 3000.0) - 30.0;
         let hi = climb_m + (8000.0 - 3000.0) + 30.0;
         assert!(l > lo && l < hi, "{l} not in {lo}..{hi}");
         // A path over the plain only is flown as long as it is.
         let flat = densified(&[[1000.0, 4500.0, 0.0], [2500.0, 4500.0, 0.0]], 10.0);
-        assert!((least_flight_m(&g, &flat, 12.0, 100.0) - 1500.0).abs() < 1e-6);
+        assert!((least_flight_m(&g, &flat, &FIXED_WING, 100.0) - 1500.0).abs() < 1e-6);
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //! [`free`] (free area at the skeleton altitude) -> [`thinning`] (Zhang–Suen) ->
 //! [`graph`] (junctions, segments, candidate paths) -> [`bspline`] (the curve) ->
 //! [`cost`] (restrictions and cost) -> [`pso`] (optimization) -> [`planner`] (all of it)
-//! -> [`route`] (the serializable result in WGS84 and local metres).
+//! -> [`route`] (the serializable result in WGS84 and local metres). [`climb`] weighs a
+//! fixed wing's climb from the ground along a candidate (one more swarm).
 
 // The numeric kernels index several parallel arrays (pixels, neighbours, coordinates)
 // with one index; iterator chains would hide the arithmetic the comments explain.

@@ -92,12 +92,12 @@ pub struct PlanRequest {
     /// terrain frame the waypoint step has none either).
     pub max_climb_deg: Option<f64>,
     pub max_descent_deg: Option<f64>,
-    /// A fixed wing's climb from the ground at the start, degrees: one swarm more
-    /// starts from the feasible candidate that climb would fly the least along
+    /// A fixed wing's climb from the ground at the start: one swarm more starts from
+    /// the feasible candidate that climb would fly the least along
     /// ([`super::climb::least_flight_m`]), where that is another way than the cheapest
     /// candidates' (`climb_pick`). `None` (a multirotor, which climbs vertically, or
     /// the terrain frame): no such swarm.
-    pub climb_from_ground_deg: Option<f64>,
+    pub climb_from_ground: Option<super::climb::GroundClimb>,
     /// Skeleton cell size; `None` = the DEM's own cells (see [`super::free`]).
     pub cell_m: Option<f64>,
     /// B-spline order K; `None` = [`DEFAULT_ORDER`] (cubic).
@@ -145,7 +145,7 @@ impl PlanRequest {
             turn_radius_m,
             lateral_margin_m: 0.0,
             turn_check_factor: TURN_RADIUS_CHECK_FACTOR,
-            climb_from_ground_deg: None,
+            climb_from_ground: None,
             max_climb_deg: None,
             max_descent_deg: None,
             cell_m: None,
@@ -741,14 +741,14 @@ fn climb_pick(
     req: &PlanRequest,
     scored: &[(Candidate, Vec<f64>)],
     picked: &[usize],
-    climb_deg: f64,
+    climb: &super::climb::GroundClimb,
 ) -> Option<usize> {
     let step_m = grid.cell_m();
     let best = (0..scored.len())
         .filter(|&i| scored[i].0.cost.feasible)
         .map(|i| {
             let path = super::climb::densified(&scored[i].0.control_points_m, step_m);
-            let least = super::climb::least_flight_m(grid, &path, climb_deg, req.clearance_m);
+            let least = super::climb::least_flight_m(grid, &path, climb, req.clearance_m);
             (least, i)
         })
         .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?
@@ -1102,8 +1102,8 @@ fn plan_slices(
             // the swarm.
             let mut picked = one_per_way(&order_idx, &scored, req.optimize_best);
             picked.extend(repair_picks(&scored, &picked));
-            if let Some(deg) = req.climb_from_ground_deg {
-                climb_c = climb_pick(grid, req, &scored, &picked, deg);
+            if let Some(c) = &req.climb_from_ground {
+                climb_c = climb_pick(grid, req, &scored, &picked, c);
                 picked.extend(climb_c);
             }
             picked.into_iter().map(Some).collect()
