@@ -562,6 +562,19 @@ fn tujunga_lands_and_returns_as_a_fixed_wing() {
     assert!(p.stdout.contains("RTL_ALTITUDE (ArduPlane"), "{}", p.stdout);
 }
 
+/// The direction point named in the hint line of `err` that starts with `prefix`.
+fn hinted_direction(err: &str, prefix: &str) -> String {
+    let hint = err
+        .lines()
+        .find(|l| l.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no hint {prefix:?} in: {err}"));
+    hint.split("direction = \"")
+        .nth(1)
+        .and_then(|s| s.split('"').next())
+        .unwrap_or_else(|| panic!("no direction point in: {hint}"))
+        .to_string()
+}
+
 /// The Rainier start with the heading up the valley toward the volcano (126°, the
 /// shipped spec's old one): the ground rises far faster than a 12° climb, so `plan`
 /// refuses it, says which headings clear, and the direction point it names plans.
@@ -596,16 +609,11 @@ fn a_take_off_up_the_slope_is_refused_with_headings_that_clear_and_the_one_named
     )
     .unwrap();
     assert!(dem.sample(ahead).unwrap().unwrap() > home + 64.0, "{err}");
-    let hint = err
-        .lines()
-        .find(|l| l.starts_with("hint: the take-off clears the ground from the start on headings"))
-        .unwrap_or_else(|| panic!("no heading hint in: {err}"));
-    let named = hint
-        .split("direction = \"")
-        .nth(1)
-        .and_then(|s| s.split('"').next())
-        .unwrap_or_else(|| panic!("no direction point in: {hint}"));
-    let ok = run(named);
+    let named = hinted_direction(
+        &err,
+        "hint: the take-off clears the ground from the start on headings",
+    );
+    let ok = run(&named);
     assert!(
         ok.status.success(),
         "{named}: {}",
@@ -660,16 +668,8 @@ fn a_route_no_climb_out_reaches_is_refused_with_a_heading_from_which_it_flies() 
         !err.contains("hint: the take-off clears the ground"),
         "the take-off itself clears: {err}"
     );
-    let hint = err
-        .lines()
-        .find(|l| l.starts_with("hint: the route flies from the take-off heading"))
-        .unwrap_or_else(|| panic!("no route heading hint in: {err}"));
-    let named = hint
-        .split("direction = \"")
-        .nth(1)
-        .and_then(|s| s.split('"').next())
-        .unwrap_or_else(|| panic!("no direction point in: {hint}"));
-    let ok = run(named);
+    let named = hinted_direction(&err, "hint: the route flies from the take-off heading");
+    let ok = run(&named);
     assert!(
         ok.status.success(),
         "{named}: {}",
