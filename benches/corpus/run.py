@@ -110,6 +110,11 @@ def main() -> None:
                     default=HERE / "ompl_results_airplane_ground.json",
                     help="the Dubins airplane from the ground (ompl_baseline.py --airplane "
                          "--from-ground), for the fixed wings' fourth ratio")
+    ap.add_argument("--ompl-airplane-takeoff", type=Path,
+                    default=HERE / "ompl_results_airplane_takeoff.json",
+                    help="the airplane from the top of the take-off climb (ompl_baseline.py "
+                         "--airplane --from-ground --takeoff-run), for the fixed wings' "
+                         "fifth ratio")
     ap.add_argument("--merge", nargs="+", type=Path, metavar="RUNS_JSON",
                     help="plan nothing: summarize these runs files under --label, a later "
                          "file's run replacing an earlier one of the same spec, variant, "
@@ -227,7 +232,8 @@ def main() -> None:
              load_average=os.getloadavg(), runs=runs), indent=1) + "\n")
     summary = summarize(runs, ompl, [s.name for s in specs], load_solved(args.ompl_climb),
                         load_solved(args.ompl_airplane),
-                        load_solved(args.ompl_airplane_ground))
+                        load_solved(args.ompl_airplane_ground),
+                        load_solved(args.ompl_airplane_takeoff))
     summary.update(label=args.label, commit=version,
                    command="python3 benches/corpus/run.py " + " ".join(sys.argv[1:]))
     write_summary(results_dir, args.label, summary)
@@ -258,7 +264,8 @@ def merge(args) -> None:
     specs = sorted({r["spec"] for r in runs})
     command = "python3 benches/corpus/run.py " + " ".join(sys.argv[1:])
     summary = summarize(runs, ompl, specs, load_solved(args.ompl_climb), load_solved(args.ompl_airplane),
-                        load_solved(args.ompl_airplane_ground))
+                        load_solved(args.ompl_airplane_ground),
+                        load_solved(args.ompl_airplane_takeoff))
     summary.update(label=args.label, commit=", ".join(str(s["commit"]) for s in sources),
                    command=command, merged_from=sources)
     write_summary(HERE / "results", args.label, summary)
@@ -273,10 +280,12 @@ def load_solved(path: Path) -> dict:
 
 def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
               ompl_climb: dict | None = None, ompl_airplane: dict | None = None,
-              ompl_airplane_ground: dict | None = None) -> dict:
+              ompl_airplane_ground: dict | None = None,
+              ompl_airplane_takeoff: dict | None = None) -> dict:
     ompl_climb = ompl_climb or {}
     ompl_airplane = ompl_airplane or {}
     ompl_airplane_ground = ompl_airplane_ground or {}
+    ompl_airplane_takeoff = ompl_airplane_takeoff or {}
     plan_runs = [r for r in runs if r["variant"] in ("skeleton_alt", "auto")]
     solved = {s for s in spec_names if ompl.get(s, {}).get("solved")}
     out: dict = dict(missions=len(spec_names), ompl_solved=len(solved),
@@ -313,7 +322,17 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
         ratios_fw_ground = [r["check"]["length_m"] / ompl_airplane_ground[r["spec"]]["length_m"]
                             for r in passing
                             if r["dem"] in fixed and r["spec"] in ompl_airplane_ground]
+        # And from the top of the take-off climb, as NAV_TAKEOFF leaves the aircraft.
+        ratios_fw_takeoff = [r["check"]["length_m"] / ompl_airplane_takeoff[r["spec"]]["length_m"]
+                             for r in passing
+                             if r["dem"] in fixed and r["spec"] in ompl_airplane_takeoff]
         above = [r for r in passing if r.get("length_ratio", 0.0) > 1.10]
+        # Of those, the fixed-wing runs on missions where that flyable airplane is
+        # itself above 1.10 of the plain baseline (1.10 would mean flying less than it).
+        above_flyable = [r for r in above if r["dem"] in fixed
+                         and r["spec"] in ompl_airplane_takeoff and r["spec"] in ompl
+                         and ompl_airplane_takeoff[r["spec"]]["length_m"]
+                         > 1.10 * ompl[r["spec"]]["length_m"]]
         # Every run against its own vehicle's fair bound: climb-limited for a fixed
         # wing, the plain baseline for a multirotor (which climbs vertically).
         ratios_fair = ratios_mr + ratios_fw_climb
@@ -360,7 +379,11 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
             length_ratio_median_fixed_wing_airplane_ground=pct(ratios_fw_ground, 50),
             length_ratio_p95_fixed_wing_airplane_ground=pct(ratios_fw_ground, 95),
             length_ratio_fixed_wing_airplane_ground_n=len(ratios_fw_ground),
+            length_ratio_median_fixed_wing_airplane_takeoff=pct(ratios_fw_takeoff, 50),
+            length_ratio_p95_fixed_wing_airplane_takeoff=pct(ratios_fw_takeoff, 95),
+            length_ratio_fixed_wing_airplane_takeoff_n=len(ratios_fw_takeoff),
             runs_above_1_10=len(above),
+            runs_above_1_10_airplane_takeoff_above_1_10=len(above_flyable),
             length_ratio_median_fair=pct(ratios_fair, 50) if fair_complete else None,
             length_ratio_p95_fair=pct(ratios_fair, 95) if fair_complete else None,
             min_margin_m=min(margins) if margins else None,
@@ -443,7 +466,16 @@ def markdown(s: dict) -> str:
     row("length / Dubins airplane from the ground, 95th percentile",
         "length_ratio_p95_fixed_wing_airplane_ground")
     row("fixed-wing runs against the airplane from the ground", "length_ratio_fixed_wing_airplane_ground_n", "{}")
+    row("length / airplane from the top of the take-off climb (its run added), median, "
+        "fixed-wing runs of the missions it was run for",
+        "length_ratio_median_fixed_wing_airplane_takeoff")
+    row("length / airplane from the top of the take-off climb, 95th percentile",
+        "length_ratio_p95_fixed_wing_airplane_takeoff")
+    row("fixed-wing runs against the airplane from the top of the take-off climb",
+        "length_ratio_fixed_wing_airplane_takeoff_n", "{}")
     row("runs above 1.10 of OMPL's", "runs_above_1_10", "{}")
+    row("of those, on missions where the airplane from the top of the take-off climb is "
+        "itself above 1.10 of OMPL's", "runs_above_1_10_airplane_takeoff_above_1_10", "{}")
     row("length / each vehicle's bound (climb-limited for fixed wings), median",
         "length_ratio_median_fair")
     row("length / each vehicle's bound, 95th percentile", "length_ratio_p95_fair")
