@@ -337,6 +337,11 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
         # wing, the plain baseline for a multirotor (which climbs vertically).
         ratios_fair = ratios_mr + ratios_fw_climb
         fair_complete = len(ratios_fair) == len(ratios)
+        # Against what each can fly: the airplane from the top of the take-off climb for
+        # a fixed wing (its RRT* answer, an estimate from above), the plain baseline for
+        # a multirotor.
+        ratios_flyable = ratios_mr + ratios_fw_takeoff
+        flyable_complete = len(ratios_flyable) == len(ratios)
         margins = [r["check"]["margin_m"] for r in planned if r.get("check", {}).get("margin_m") is not None]
         errors: dict[str, int] = {}
         for r in rs:
@@ -384,6 +389,10 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
             length_ratio_fixed_wing_airplane_takeoff_n=len(ratios_fw_takeoff),
             runs_above_1_10=len(above),
             runs_above_1_10_airplane_takeoff_above_1_10=len(above_flyable),
+            length_ratio_median_flyable=pct(ratios_flyable, 50) if flyable_complete else None,
+            length_ratio_p95_flyable=pct(ratios_flyable, 95) if flyable_complete else None,
+            runs_above_1_10_flyable=(sum(x > 1.10 for x in ratios_flyable)
+                                     if flyable_complete else None),
             length_ratio_median_fair=pct(ratios_fair, 50) if fair_complete else None,
             length_ratio_p95_fair=pct(ratios_fair, 95) if fair_complete else None,
             min_margin_m=min(margins) if margins else None,
@@ -476,6 +485,10 @@ def markdown(s: dict) -> str:
     row("runs above 1.10 of OMPL's", "runs_above_1_10", "{}")
     row("of those, on missions where the airplane from the top of the take-off climb is "
         "itself above 1.10 of OMPL's", "runs_above_1_10_airplane_takeoff_above_1_10", "{}")
+    row("length / what each vehicle can fly (fixed wings: the airplane from the top of "
+        "the take-off climb; multirotors: OMPL), median", "length_ratio_median_flyable")
+    row("length / what each vehicle can fly, 95th percentile", "length_ratio_p95_flyable")
+    row("runs above 1.10 of what each vehicle can fly", "runs_above_1_10_flyable", "{}")
     row("length / each vehicle's bound (climb-limited for fixed wings), median",
         "length_ratio_median_fair")
     row("length / each vehicle's bound, 95th percentile", "length_ratio_p95_fair")
