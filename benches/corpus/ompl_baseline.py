@@ -291,18 +291,17 @@ def solve(spec_path: Path, time_limit_s: float, seed: int, lateral_margin: float
     start = space.allocState()
     for i, v in enumerate((sg[0, 0], sg[0, 1], start_z)):
         start[i] = float(v)
+    # The take-off heading, towards the direction point (the mission's take-off line).
+    d = grid.from_wgs84(np.array([lonlat("direction")]))[0]
+    u = np.array([d[0] - sg[0, 0], d[1] - sg[0, 1]])
+    u = u / np.hypot(u[0], u[1])
     if airplane:
-        # On the take-off heading, towards the direction point (the mission's
-        # take-off line), as mavplan's flight starts.
-        d = grid.from_wgs84(np.array([lonlat("direction")]))[0]
-        start.setYaw(math.atan2(d[1] - sg[0, 1], d[0] - sg[0, 0]))
+        # On that heading, as mavplan's flight starts.
+        start.setYaw(math.atan2(u[1], u[0]))
     run_m = 0.0
     if takeoff_run:
         # From the top of the take-off climb, on its heading (the climb itself is the
         # one mavplan's check holds to the launch rule, and its spec's take-off clears).
-        d = grid.from_wgs84(np.array([lonlat("direction")]))[0]
-        u = np.array([d[0] - sg[0, 0], d[1] - sg[0, 1]])
-        u = u / np.hypot(u[0], u[1])
         climb = math.tan(math.radians(min(climb_limits_deg(spec))))
         agl = spec.get("takeoff_agl", 60.0)
         ground_run = agl / climb

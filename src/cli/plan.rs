@@ -14,8 +14,8 @@ use super::spec::{PlanOptions, job};
 use crate::error::{CliResult, Exit, Failure, OrExit};
 use crate::mission::Firmware;
 use crate::pipeline::{
-    MissionError, MissionRequest, PlannedMission, Terrain, plan_mission, route_heading_advice,
-    takeoff_advice, write_mission_files,
+    MissionError, MissionRequest, PlannedMission, Terrain, plan_mission, refusal_advice,
+    write_mission_files,
 };
 use crate::render::{Imagery, Scene, write_pictures};
 
@@ -102,17 +102,10 @@ pub fn run(a: PlanCmdArgs) -> CliResult {
         Err(MissionError::Unsafe(p)) if a.force => *p,
         Err(MissionError::Unsafe(p)) => {
             super::check::print_report(name, &p.check)?;
-            // A take-off heading into a slope is the operator's to change: say which do not;
-            // and where the take-off clears but nothing climbs from it to the route, from
-            // which heading the route does fly.
-            match takeoff_advice(&terrain, &job.request) {
-                Ok(Some(advice)) => errln!("hint: {advice}"),
-                Ok(None) => {
-                    if let Ok(Some(advice)) = route_heading_advice(&terrain, &job.request, &p) {
-                        errln!("hint: {advice}");
-                    }
-                }
-                Err(_) => {}
+            // The take-off heading is the operator's to change: say which clear, or from
+            // which the route flies.
+            if let Ok(Some(advice)) = refusal_advice(&terrain, &job.request, &p) {
+                errln!("hint: {advice}");
             }
             return Err(Failure::msg(
                 Exit::NoSafePlan,

@@ -25,7 +25,7 @@ use std::time::Instant;
 
 pub use files::{MissionFiles, WriteError, write_mission_files};
 pub use request::{MissionRequest, PlannerSettings, RequestError};
-pub use takeoff::{TakeoffHeading, route_heading_advice, takeoff_advice, takeoff_headings};
+pub use takeoff::{TakeoffHeading, refusal_advice, takeoff_advice, takeoff_headings};
 
 use crate::coords::Wgs84;
 use crate::formats;

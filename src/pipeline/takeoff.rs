@@ -154,23 +154,57 @@ fn headings_from(t: &Terrain, l: &Launch) -> Result<Vec<TakeoffHeading>, Mission
 /// None when the aircraft takes off vertically or the heading asked clears (the
 /// trouble is then elsewhere, and the check says where).
 pub fn takeoff_advice(t: &Terrain, r: &MissionRequest) -> Result<Option<String>, MissionError> {
+    match fixed_wing_launch(t, r)? {
+        Some(l) if l.clear_run_m(l.asked) < l.run_m => blocked_takeoff_advice(t, r, &l).map(Some),
+        _ => Ok(None),
+    }
+}
+
+/// What to tell an operator whose mission was refused: which take-off headings clear
+/// the ground, where the one asked does not ([`takeoff_advice`]), or else, where the
+/// mission failed on its climb-out, from which heading the same route flies
+/// (`route_heading_advice`). None when neither applies (a multirotor, a mission
+/// refused further on, no heading that flies).
+pub fn refusal_advice(
+    t: &Terrain,
+    r: &MissionRequest,
+    refused: &PlannedMission,
+) -> Result<Option<String>, MissionError> {
+    let Some(l) = fixed_wing_launch(t, r)? else {
+        return Ok(None);
+    };
+    if l.clear_run_m(l.asked) < l.run_m {
+        return blocked_takeoff_advice(t, r, &l).map(Some);
+    }
+    route_heading_advice(t, r, &l, refused)
+}
+
+/// The launch of a fixed wing; None for a multirotor (it takes off vertically) or
+/// where the launch cannot be read (see [`Launch::of`]).
+fn fixed_wing_launch<'a>(
+    t: &'a Terrain,
+    r: &MissionRequest,
+) -> Result<Option<Launch<'a>>, MissionError> {
     if r.aircraft.kind != crate::mission::VehicleKind::FixedWing {
         return Ok(None);
     }
-    let Some(l) = Launch::of(t, r)? else {
-        return Ok(None);
-    };
-    if l.clear_run_m(l.asked) >= l.run_m {
-        return Ok(None);
-    }
-    let hs = headings_from(t, &l)?;
-    Ok(Some(describe_headings(&hs).unwrap_or_else(|| {
+    Launch::of(t, r)
+}
+
+/// The headings that clear, for a take-off whose asked heading does not.
+fn blocked_takeoff_advice(
+    t: &Terrain,
+    r: &MissionRequest,
+    l: &Launch,
+) -> Result<String, MissionError> {
+    let hs = headings_from(t, l)?;
+    Ok(describe_headings(&hs).unwrap_or_else(|| {
         format!(
             "no take-off heading clears the ground from the start at a {:.0}° climb: move \
              the start to open, level ground",
             r.aircraft.max_climb_deg
         )
-    })))
+    }))
 }
 
 /// The headings as an operator reads them: contiguous runs of headings as ranges,
@@ -233,39 +267,32 @@ fn fails_on_climb_out(parts: &[PartSummary]) -> bool {
 }
 
 /// A fixed-wing mission refused on its climb-out with a take-off that clears the
-/// ground, made again on other take-off headings with the same route: the nearest
-/// heading to the one asked (of those the take-off clears, 20° apart, at most twelve)
-/// from which the whole mission passes its check, and what it flies. None when no such
-/// heading was found, when the mission fails further on, or when the take-off asked
-/// does not clear (then [`takeoff_advice`] says which do). The direction point is the
+/// ground (`l`, checked by [`refusal_advice`]), made again on other take-off headings
+/// with the same route: the nearest heading to the one asked (of those the take-off
+/// clears, 20° apart, at most twelve) from which the whole mission passes its check,
+/// and what it flies. None when no such heading was found or the mission fails further
+/// on. The direction point is the
 /// operator's (a runway, the wind, a launch lane), so it is told, never changed: a
 /// heading up a valley floor that rises can leave no way to climb to the route, while
 /// the route flies from a heading beside it (exploradores-07 of the held-out corpus:
 /// refused from 20°, 15.17 km flown from 40°).
-pub fn route_heading_advice(
+fn route_heading_advice(
     t: &Terrain,
     r: &MissionRequest,
+    l: &Launch,
     refused: &PlannedMission,
 ) -> Result<Option<String>, MissionError> {
-    if r.aircraft.kind != crate::mission::VehicleKind::FixedWing
-        || !fails_on_climb_out(&refused.check.parts)
-    {
+    if !fails_on_climb_out(&refused.check.parts) {
         return Ok(None);
     }
     let curve_m = &refused.route_local.samples_m;
-    let Some(l) = Launch::of(t, r)? else {
-        return Ok(None);
-    };
-    if l.clear_run_m(l.asked) < l.run_m {
-        return Ok(None);
-    }
     let asked_deg = l.asked[0].atan2(l.asked[1]).to_degrees().rem_euclid(360.0);
     let apart = |a: f64, b: f64| {
         let d = (a - b).rem_euclid(360.0);
         d.min(360.0 - d)
     };
     let mut tried = vec![asked_deg];
-    for h in headings_from(t, &l)? {
+    for h in headings_from(t, l)? {
         if tried.len() > ROUTE_TRIES {
             break;
         }

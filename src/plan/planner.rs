@@ -753,10 +753,10 @@ fn climb_pick(
         })
         .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?
         .1;
-    (!picked.contains(&best)
-        && !picked
-            .iter()
-            .any(|&j| same_way(&scored[j].1, &scored[best].1)))
+    // A candidate takes its own way, so this also leaves out one already picked.
+    (!picked
+        .iter()
+        .any(|&j| same_way(&scored[j].1, &scored[best].1)))
     .then_some(best)
 }
 
