@@ -391,7 +391,7 @@ def summarize(runs: list[dict], ompl: dict, spec_names: list[str],
             runs_above_1_10_airplane_takeoff_above_1_10=len(above_flyable),
             length_ratio_median_flyable=pct(ratios_flyable, 50) if flyable_complete else None,
             length_ratio_p95_flyable=pct(ratios_flyable, 95) if flyable_complete else None,
-            runs_above_1_10_flyable=(sum(x > 1.10 for x in ratios_flyable)
+            runs_above_1_10_flyable=(int(sum(x > 1.10 for x in ratios_flyable))
                                      if flyable_complete else None),
             length_ratio_median_fair=pct(ratios_fair, 50) if fair_complete else None,
             length_ratio_p95_fair=pct(ratios_fair, 95) if fair_complete else None,
