@@ -729,6 +729,27 @@ fn repair_picks(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Vec<usize
     pool
 }
 
+/// A swarm for the cheapest infeasible way, where it is cheaper than the best feasible
+/// candidate and another way than those `picked`. [`repair_picks`] takes the one that
+/// fails by the least, which is often a way nearly as long as the feasible ones; the
+/// shortest way can fail by more and still be repaired by its swarm (exploradores-02:
+/// 1.084-1.089 of OMPL's length on the three seeds, against 1.084-1.101 without it).
+fn short_repair_pick(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Option<usize> {
+    let best_feasible = scored
+        .iter()
+        .filter(|c| c.0.cost.feasible)
+        .map(|c| c.0.cost.j_cost)
+        .min_by(f64::total_cmp)?;
+    (0..scored.len())
+        .filter(|&i| {
+            let c = &scored[i].0.cost;
+            !c.feasible
+                && c.j_cost < best_feasible
+                && !picked.iter().any(|&j| same_way(&scored[j].1, &scored[i].1))
+        })
+        .min_by(|&a, &b| scored[a].0.cost.j_cost.total_cmp(&scored[b].0.cost.j_cost))
+}
+
 /// A swarm for the way a fixed wing climbing from the ground flies the least: the
 /// feasible candidate whose [`super::climb::least_flight_m`] (along its control
 /// polygon, read a cell apart) is the smallest, where that is another way than those
@@ -1106,6 +1127,8 @@ fn plan_slices(
                 climb_c = climb_pick(grid, req, &scored, &picked, c);
                 picked.extend(climb_c);
             }
+            // Last, so that the swarms above keep their generators.
+            picked.extend(short_repair_pick(&scored, &picked));
             picked.into_iter().map(Some).collect()
         }
         _ => (0..req.optimize_best).map(|_| None).collect(),
