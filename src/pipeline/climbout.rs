@@ -37,6 +37,11 @@ const LEAD_STEPS: usize = 20;
 const LEAD_TURN_STEP_DEG: f64 = 15.0;
 const LEAD_TURNS: i32 = 5;
 
+/// The share of the climb limit at which a climb-out climbs along the leg after a
+/// helix that only turns it round (see [`climb_outs_to`]): room for the helix's exit,
+/// which the flight model flies with a margin, and for the leg's ends.
+const RAMP_SHARE_OF_CLIMB: f64 = 0.9;
+
 /// How many climb-outs that pass the screen are checked whole before the search gives
 /// up: the whole missions differ only in their climb-outs, so when the first few fail
 /// beyond the climb-out, so do the rest.
@@ -510,6 +515,28 @@ fn climb_outs_to(
                 };
                 let mut m = lead.clone();
                 m.items.insert(insert_at, item);
+                // A helix that only turns the aircraft round leaves the leg to climb
+                // the rest; the autopilot spreads that climb evenly along the leg, and
+                // a long leg over ground that rises near its start is then too low
+                // there. So also: climb at the ramp's gradient from the exit, then
+                // hold the waypoint's altitude (a waypoint where that climb ends).
+                let ramp_m = (first_wp[2] - alt) / (RAMP_SHARE_OF_CLIMB * climb);
+                if ramp_m > LEAD_STEP_M && ramp_m + LEAD_STEP_M < leg {
+                    let k = [
+                        exit[0] + (w[0] - exit[0]) * ramp_m / leg,
+                        exit[1] + (w[1] - exit[1]) * ramp_m / leg,
+                    ];
+                    if let Some(wp) = ctx.nav(
+                        cmd::NAV_WAYPOINT,
+                        k,
+                        first_wp[2],
+                        [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN],
+                    )? {
+                        let mut ramped = m.clone();
+                        ramped.items.insert(insert_at + 1, wp);
+                        out.push(ramped);
+                    }
+                }
                 out.push(m);
             }
         }
@@ -710,4 +737,136 @@ pub(crate) fn returns_along_route(
         });
     }
     Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::build::{BuildSpec, EndAction, GeoWaypoint, build_mission};
+    use crate::pipeline::{MissionRequest, check_limits};
+    use crate::terrain::{ElevationGrid, LocalFrame};
+
+    const X0: f64 = 590_000.0;
+    const Y0: f64 = 5_200_000.0;
+    const CELL: f64 = 30.0;
+    const COLS: usize = 300;
+    const ROWS: usize = 500;
+
+    /// A climb-out that must turn round, then climb 1 km to a waypoint 10 km ahead over
+    /// a band of ground 2.5 km out. Worked by hand (12° limit less 0.1°, tan 0.2107;
+    /// the take-off's top 60 m over the 500 m plain; the 57.2 m default turn radius):
+    /// - a helix that only turns round tops out below 560 + 2π 57.2 x 0.2126 = 636 m,
+    ///   and the leg from there spreads the climb to 1600 m over about 10.3 km: at the
+    ///   band, 2.8 km along, it is at most 636 + 964 x 2.8 / 10.3 = 898 m, under the
+    ///   950 m the band needs (800 m plus the 150 m clearance: past 2.9 km flown from
+    ///   the launch the climb-out's growing height, 0.24 x 0.2126 per metre, has
+    ///   reached it);
+    /// - climbing at 0.9 of the limit from the helix instead (tan 0.1896), it is at
+    ///   least 560 + 0.1896 x 2800 = 1091 m there, and holds 1600 m from 5.3 km on;
+    /// - helices that climb it all (4.9 km or more of helix) and leads that climb at the
+    ///   limit away from the waypoint and come back (from 500 m out: at least
+    ///   282 + 2 x 500 + 10 300 m) fly longer than that ramp (282 m of take-off, half a
+    ///   circle, about 10.3 km on).
+    #[test]
+    fn a_climb_out_that_turns_round_climbs_along_the_leg_when_the_ground_near_it_rises() {
+        let band_y = Y0 - 10_500.0;
+        let mut h = vec![500f32; COLS * ROWS];
+        for r in 0..ROWS {
+            let y = Y0 - (r as f64 + 0.5) * CELL;
+            if (y - band_y).abs() < 1.5 * CELL {
+                h[r * COLS..(r + 1) * COLS].fill(800.0);
+            }
+        }
+        let grid = ElevationGrid::new(X0, Y0, CELL, COLS, ROWS, h);
+        let frame = LocalFrame::utm_for(Wgs84::new(46.9, -121.8).unwrap()).unwrap();
+        let t = Terrain::from_parts(grid, frame);
+        let at = |x: f64, y: f64| t.frame.to_wgs84(x, y).unwrap();
+        let start = [X0 + 4500.0, Y0 - 13_000.0];
+        let direction = [start[0], start[1] - 1000.0];
+        let wp = [start[0], start[1] + 10_000.0, 1600.0];
+        let goal = [start[0], start[1] + 11_000.0, 1600.0];
+        let mut r = MissionRequest::new(
+            at(start[0], start[1]),
+            at(direction[0], direction[1]),
+            at(goal[0], goal[1]),
+            150.0,
+            2500.0,
+            VehicleKind::FixedWing,
+        );
+        r.firmware = Firmware::Px4;
+        r.frame = AltFrame::Relative;
+        let a = Aircraft::defaults(VehicleKind::FixedWing);
+        let s = at(start[0], start[1]);
+        let home = Home::new(s.lat_deg, s.lon_deg, 500.0);
+        let geo = |p: [f64; 3]| GeoWaypoint {
+            pos: at(p[0], p[1]),
+            alt_amsl_m: p[2],
+            ground_amsl_m: 500.0,
+        };
+        let spec = BuildSpec {
+            firmware: Firmware::Px4,
+            aircraft: a,
+            frame: AltFrame::Relative,
+            end: EndAction::Loiter,
+            loiter_radius_m: default_loiter_radius_m(&a),
+        };
+        let base = build_mission(
+            home,
+            &[geo([start[0], start[1], 560.0]), geo(wp), geo(goal)],
+            &spec,
+        )
+        .unwrap();
+        let ctx = Context {
+            terrain: &t,
+            limits: check_limits(&t, &r),
+            aircraft: &a,
+            settings: FlightSettings {
+                turn_radius_m: a.turn_radius_m,
+                climb_deg: a.max_climb_deg,
+                descent_deg: a.max_descent_deg,
+                rtl_alt_above_home_m: None,
+                rtl_loiter_radius_m: default_loiter_radius_m(&a),
+            },
+            frame: AltFrame::Relative,
+            home,
+        };
+        let variants = climb_outs(&ctx, &base, start, direction, &[wp, goal]).unwrap();
+        let best = best_climb_out(&ctx, variants, None).unwrap().unwrap();
+        assert!(best.check.ok(), "{:?}", best.check.problems);
+        let items = &best.mission.items;
+        let local = |it: &MissionItem| {
+            let p = t
+                .frame
+                .to_local(Wgs84::new(it.lat_deg(), it.lon_deg()).unwrap())
+                .unwrap();
+            [p.0, p.1, f64::from(it.alt_m) + 500.0]
+        };
+        let k = items
+            .iter()
+            .position(|i| i.command == cmd::NAV_LOITER_TO_ALT)
+            .expect("a helix to turn round");
+        let helix = local(&items[k]);
+        assert!(helix[2] < 636.0, "the helix climbs to {} m", helix[2]);
+        // Then a waypoint on the way to `wp` (within a radius of the line from the
+        // helix's centre), at its altitude, where the climb at 0.9 of the limit from
+        // the helix's exit ends (the exit is a radius from the centre).
+        let ramp = local(&items[k + 1]);
+        assert_eq!(items[k + 1].command, cmd::NAV_WAYPOINT);
+        assert!((ramp[2] - 1600.0).abs() < 0.5, "{ramp:?}");
+        let (ux, uy) = (wp[0] - helix[0], wp[1] - helix[1]);
+        let n = ux.hypot(uy);
+        let off = ((ramp[0] - helix[0]) * uy - (ramp[1] - helix[1]) * ux).abs() / n;
+        assert!(
+            off < a.turn_radius_m,
+            "{ramp:?} is {off} m off the way to {wp:?}"
+        );
+        let along = ((ramp[0] - helix[0]) * ux + (ramp[1] - helix[1]) * uy) / n;
+        let by_hand = (1600.0 - helix[2]) / (0.9 * 11.9f64.to_radians().tan());
+        assert!(
+            (along - by_hand).abs() < a.turn_radius_m,
+            "the climb ends {along} m on, not {by_hand}"
+        );
+        let next = local(&items[k + 2]);
+        assert!((next[0] - wp[0]).hypot(next[1] - wp[1]) < 0.1, "{next:?}");
+    }
 }
