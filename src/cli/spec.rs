@@ -80,7 +80,7 @@ pub struct PlanOptions {
     /// B-spline order K, 2 to 20 [default: the number of control points].
     #[arg(long, value_name = "K")]
     pub order: Option<usize>,
-    /// Candidate paths (Yen's k), 1 to 1000 [default: 25].
+    /// Candidate paths (Yen's k), shared among the slices, 1 to 1000 [default: 50].
     #[arg(long, value_name = "K")]
     pub candidates: Option<usize>,
     /// Candidates PSO optimizes, 1 to 1000 [default: 3].

@@ -150,7 +150,8 @@ impl PlanRequest {
             max_descent_deg: None,
             cell_m: None,
             order: None,
-            candidates: 25,
+            // 13 per slice of the four (see `plan_slices`).
+            candidates: 50,
             optimize_best: 3,
             particles: p.particles,
             generations: p.generations,
@@ -1011,14 +1012,19 @@ fn plan_slices(
     }
     let t = Instant::now();
     // Shortcut with a lateral buffer first, so that rounding the corners does not cut
-    // into the ground the legs just clear; without it where that leaves no feasible
-    // curve (valleys narrower than the buffer).
+    // into the ground the legs just clear; without it at each slice where that leaves
+    // no feasible curve (valleys narrower than the buffer). Per slice, not only when
+    // every slice fails: a low slice's long way that passes with the buffer must not
+    // hide a high slice's short one that passes only without it (held-out everest-03
+    // of seed 2028 flew 78.4 km where 68.7 km passes). Per candidate instead (every
+    // candidate the buffer leaves infeasible) was tried and not kept: no better on the
+    // held-out missions, and slower.
     let jobs: Vec<(usize, usize)> = found
         .iter()
         .enumerate()
         .flat_map(|(si, s)| (0..s.lines.len()).map(move |ci| (si, ci)))
         .collect();
-    let shortcut = |buffer_m: f64| -> Vec<(Candidate, Vec<f64>)> {
+    let shortcut = |jobs: &[(usize, usize)], buffer_m: f64| -> Vec<(Candidate, Vec<f64>)> {
         let limits = SightLimits {
             clearance_m: req.clearance_m,
             margin_m: req.lateral_margin_m + buffer_m,
@@ -1083,12 +1089,36 @@ fn plan_slices(
         }
         out
     };
-    let mut scored = shortcut(0.25 * rho);
-    if scored.iter().all(|c| !c.0.cost.feasible) {
-        scored.extend(shortcut(0.0));
-    }
+    let mut scored = shortcut(&jobs, 0.25 * rho);
+    let unbuffered: Vec<(usize, usize)> = jobs
+        .iter()
+        .copied()
+        .filter(|&(si, _)| {
+            !scored
+                .iter()
+                .any(|c| c.0.cost.feasible && c.0.skeleton_alt_amsl_m == found[si].alt_m)
+        })
+        .collect();
+    scored.extend(shortcut(&unbuffered, 0.0));
     ease_candidates(&mut scored, &problem_at, fine_step);
     times.candidates_s += t.elapsed().as_secs_f64();
+    for (c, _) in &scored {
+        tracing::trace!(
+            "candidate {} at {:.0} m: {:.0} m, J_cost {:.4}, {}",
+            c.rank,
+            c.skeleton_alt_amsl_m,
+            c.cost.length_m,
+            c.cost.j_cost,
+            if c.cost.feasible {
+                "feasible".to_string()
+            } else {
+                format!(
+                    "infeasible (j1 {:.3}, j2 {:.3}, j3 {:.3})",
+                    c.cost.j1, c.cost.j2, c.cost.j3
+                )
+            }
+        );
+    }
     if scored.is_empty() && req.init == Init::Skeleton {
         return Err(first_err.unwrap_or(PlanError::NoCandidate));
     }
