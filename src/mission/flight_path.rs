@@ -322,6 +322,10 @@ impl FlightPath {
         let k = ((r * theta) / step_m).ceil().max(1.0) as usize;
         let sign = if left { 1.0 } else { -1.0 };
         let s_start = self.cum_m[wp] - t.tangent_m;
+        let (z_in, z_out) = (
+            self.alt_at(s_start),
+            self.alt_at(s_start + 2.0 * t.tangent_m),
+        );
         for j in 1..k {
             let f = j as f64 / k as f64;
             let phi = sign * theta * f;
@@ -335,9 +339,17 @@ impl FlightPath {
             out.push(Sample {
                 x_m: p[0],
                 y_m: p[1],
-                // The arc replaces the polyline from tangent point to tangent point:
-                // its altitude runs along that stretch of the polyline.
-                alt_m: self.alt_at(s_start + 2.0 * t.tangent_m * f),
+                // The arc replaces the polyline from tangent point to tangent point.
+                // Its altitude may follow that stretch of the polyline (kinked at the
+                // waypoint) or run straight from one tangent point's altitude to the
+                // other's, as an autopilot blending the legs flies it; the lower of
+                // the two counts. Where a climb levels off at the waypoint the
+                // straight one is lower, by up to a tangent's length times half the
+                // change of gradient (tujunga-07: 1.7 m at a 60 m clearance, found by
+                // the corpus's independent check).
+                alt_m: self
+                    .alt_at(s_start + 2.0 * t.tangent_m * f)
+                    .min(z_in + (z_out - z_in) * f),
                 dir,
                 part: Part::Turn(wp),
             });
@@ -364,6 +376,43 @@ mod tests {
             y_m: y,
             alt_m: alt,
         }
+    }
+
+    #[test]
+    fn a_turn_arc_is_sampled_at_the_lower_of_the_polyline_and_the_chord() {
+        // East 1000 m climbing 100 m, then north 1000 m level, R = 100 m: the 90° fillet
+        // starts 100 m before the corner (R tan 45°), where the climb is at 190 m, and
+        // ends 100 m after it at 200 m. Halfway round, the polyline is at the corner's
+        // 200 m and the chord at 195 m: 195 m counts. Reversed (level, then a climb),
+        // the polyline is the lower: 100 m at the corner, against 105 m on the chord.
+        let arc_mid = |pts: Vec<PathPoint>| {
+            let fp = FlightPath::new(pts, 100.0);
+            let arc: Vec<_> = fp
+                .samples(0.5)
+                .into_iter()
+                .filter(|s| s.part == Part::Turn(1))
+                .collect();
+            // The sample nearest the arc's middle: the point of the arc nearest the
+            // corner, R (sqrt 2 - 1) from it.
+            arc.into_iter()
+                .min_by(|a, b| {
+                    let d = |s: &Sample| (s.x_m - 1000.0).hypot(s.y_m);
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap()
+        };
+        let m = arc_mid(vec![
+            p(0.0, 0.0, 100.0),
+            p(1000.0, 0.0, 200.0),
+            p(1000.0, 1000.0, 200.0),
+        ]);
+        assert!((m.alt_m - 195.0).abs() < 0.05, "{}", m.alt_m);
+        let m = arc_mid(vec![
+            p(0.0, 0.0, 100.0),
+            p(1000.0, 0.0, 100.0),
+            p(1000.0, 1000.0, 200.0),
+        ]);
+        assert!((m.alt_m - 100.0).abs() < 0.05, "{}", m.alt_m);
     }
 
     #[test]
