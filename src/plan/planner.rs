@@ -234,6 +234,41 @@ impl std::fmt::Display for Binding {
     }
 }
 
+impl Binding {
+    /// A few words for a requirement the best curve fails besides the one that binds
+    /// (whose [`Display`](std::fmt::Display) says what to change).
+    fn brief(&self) -> String {
+        match *self {
+            Binding::Clearance { by_m } => format!("passes {by_m:.0} m below the clearance"),
+            Binding::UnknownTerrain => "crosses unknown terrain".into(),
+            Binding::TurnRadius { radius_m } => format!("turns at {radius_m:.0} m"),
+            Binding::Slope { angle_deg } => format!(
+                "{} at {:.1}°",
+                if angle_deg > 0.0 {
+                    "climbs"
+                } else {
+                    "descends"
+                },
+                angle_deg.abs()
+            ),
+            Binding::AltitudeBand { alt_m } => format!("reaches {alt_m:.0} m AMSL"),
+        }
+    }
+}
+
+/// "; besides what binds, the best curve turns at 325 m and ..." for the requirements a
+/// refused curve fails besides the one that binds; empty when there are none.
+fn also_text(also: &[Binding]) -> String {
+    if also.is_empty() {
+        return String::new();
+    }
+    let parts: Vec<String> = also.iter().map(Binding::brief).collect();
+    format!(
+        "; besides what binds, the best curve {}",
+        parts.join(" and ")
+    )
+}
+
 /// Why no route was planned. Each says what to change, in the words of the mission
 /// spec (ceiling, clearance, turn radius, ...), never a command-line flag.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -289,19 +324,56 @@ pub enum PlanError {
     )]
     NoCandidate,
     /// Nothing at any slice could be made feasible; `binding` is what the best curve
-    /// fails, at local (`x_m`, `y_m`).
+    /// fails worst, at local (`x_m`, `y_m`), and `also` what else it fails (a curve that
+    /// touches a void and turns too tight should not read as the void alone).
     #[error(
-        "no feasible route (best J_res {j_res:.4}); what binds is {binding}, at local \
-         {x_m:.0}, {y_m:.0} m"
+        "no feasible route (best J_res {j_res:.4}{}); what binds is {binding}, at local \
+         {x_m:.0}, {y_m:.0} m",
+        also_text(also)
     )]
     NoFeasibleRoute {
         j_res: f64,
         binding: Binding,
         x_m: f64,
         y_m: f64,
+        also: Vec<Binding>,
         /// The best (infeasible) route, for diagnostics.
         best: Box<RouteLocal>,
     },
+}
+
+/// Every requirement an infeasible curve fails, worst first as [`binding_of`] ranks
+/// them, without their places.
+fn bindings_of(c: &CostTerms, p: &CostParams) -> Vec<Binding> {
+    let mut out = Vec::new();
+    if c.min_clearance_m == f64::NEG_INFINITY || c.min_agl_m == f64::NEG_INFINITY {
+        out.push(Binding::UnknownTerrain);
+    } else if c.min_clearance_m < p.clearance_m {
+        out.push(Binding::Clearance {
+            by_m: p.clearance_m - c.min_clearance_m,
+        });
+    }
+    if c.max_alt_m > p.ceiling_amsl_m {
+        out.push(Binding::AltitudeBand { alt_m: c.max_alt_m });
+    } else if c.min_alt_m < p.floor_amsl_m {
+        out.push(Binding::AltitudeBand { alt_m: c.min_alt_m });
+    }
+    if c.min_radius_m < p.turn_radius_m {
+        out.push(Binding::TurnRadius {
+            radius_m: c.min_radius_m,
+        });
+    }
+    let too_steep = match (p.max_climb_deg, p.max_descent_deg) {
+        (Some(up), _) if c.steepest_deg > up => true,
+        (_, Some(down)) if -c.steepest_deg > down => true,
+        _ => false,
+    };
+    if too_steep {
+        out.push(Binding::Slope {
+            angle_deg: c.steepest_deg,
+        });
+    }
+    out
 }
 
 /// What binds for an infeasible curve, and where: the worst violation first (inside
@@ -919,12 +991,18 @@ pub fn plan_route_with_progress(
     route.times.slices_s = slices_s;
     route.notes = notes;
     if !route.feasible {
-        let (binding, at) = binding_of(&route.cost, &checked_cost_params(req));
+        let limits = checked_cost_params(req);
+        let (binding, at) = binding_of(&route.cost, &limits);
+        let also = bindings_of(&route.cost, &limits)
+            .into_iter()
+            .filter(|b| std::mem::discriminant(b) != std::mem::discriminant(&binding))
+            .collect();
         return Err(PlanError::NoFeasibleRoute {
             j_res: route.cost.j_res,
             binding,
             x_m: at[0],
             y_m: at[1],
+            also,
             best: Box::new(route),
         });
     }
@@ -1550,6 +1628,41 @@ mod tests {
             matches!(b, Binding::TurnRadius { radius_m } if radius_m == 160.0),
             "{b:?}"
         );
+        // The same curve over a void pixel: unknown terrain binds, and the refusal
+        // still says the curve turns at 160 m and climbs at 20°, beyond the 10° limit
+        // less the margin.
+        let c = CostTerms {
+            min_clearance_m: f64::NEG_INFINITY,
+            min_agl_m: f64::NEG_INFINITY,
+            ..c
+        };
+        let limits = checked_cost_params(&req);
+        let (b, _) = binding_of(&c, &limits);
+        assert_eq!(b, Binding::UnknownTerrain);
+        assert_eq!(
+            bindings_of(&c, &limits),
+            vec![
+                Binding::UnknownTerrain,
+                Binding::TurnRadius { radius_m: 160.0 },
+                Binding::Slope { angle_deg: 20.0 },
+            ]
+        );
+        assert_eq!(
+            also_text(&bindings_of(&c, &limits)[1..]),
+            "; besides what binds, the best curve turns at 160 m and climbs at 20.0°"
+        );
+        // A curve that fails on one requirement alone says nothing more.
+        let c = CostTerms {
+            min_clearance_m: req.clearance_m - 5.0,
+            min_agl_m: req.clearance_m - 5.0,
+            min_radius_m: 1000.0,
+            steepest_deg: 5.0,
+            ..c
+        };
+        assert_eq!(
+            bindings_of(&c, &limits),
+            vec![Binding::Clearance { by_m: 5.0 }]
+        );
     }
 
     #[test]
@@ -1559,8 +1672,20 @@ mod tests {
         req.turn_radius_m = 1.0e6;
         req.generations = 2;
         match plan_route(&g, &req) {
-            Err(PlanError::NoFeasibleRoute { binding, .. }) => {
-                assert!(matches!(binding, Binding::TurnRadius { .. }), "{binding:?}")
+            Err(e @ PlanError::NoFeasibleRoute { .. }) => {
+                let PlanError::NoFeasibleRoute { binding, also, .. } = &e else {
+                    unreachable!()
+                };
+                assert!(matches!(binding, Binding::TurnRadius { .. }), "{binding:?}");
+                assert!(
+                    also.iter()
+                        .all(|b| !matches!(b, Binding::TurnRadius { .. })),
+                    "{also:?}"
+                );
+                assert!(
+                    e.to_string().contains("what binds is the turn radius"),
+                    "{e}"
+                );
             }
             other => panic!("{other:?}"),
         }
