@@ -8,9 +8,9 @@
 //! start, and its whole flight is the shorter: the mission step flies it
 //! (`RouteLocal::alternates`) and says so.
 
+mod common;
+
 use mavplan::mission::VehicleKind;
-use mavplan::pipeline::no_progress;
-use mavplan::{MissionRequest, Terrain, Wgs84, plan_mission};
 
 const EXPLORADORES: &str = "dem/exploradores_aster30m_utm18s.tif";
 
@@ -20,26 +20,23 @@ const EXPLORADORES: &str = "dem/exploradores_aster30m_utm18s.tif";
 /// exploradores-01): an independent estimate from above of what the aircraft can fly.
 const OMPL_AIRPLANE_M: f64 = 15532.3;
 
-fn p(s: &str) -> Wgs84 {
-    s.parse().unwrap()
-}
-
 #[test]
 fn a_fixed_wing_flies_the_curve_whose_whole_flight_is_shorter() {
-    let t = Terrain::open(EXPLORADORES.as_ref()).unwrap();
-    let mut r = MissionRequest::new(
-        p("-46.618136,-73.213802"),
-        p("-46.615409,-73.213546"),
-        p("-46.499612,-73.302530"),
+    let points = [
+        "-46.618136,-73.213802",
+        "-46.615409,-73.213546",
+        "-46.499612,-73.302530",
+    ];
+    let (planned, flown) = common::plan_checked(
+        EXPLORADORES,
+        points,
         90.0,
         3010.0,
         VehicleKind::FixedWing,
+        |r| {
+            r.aircraft.turn_radius_m = 200.0;
+        },
     );
-    r.aircraft.turn_radius_m = 200.0;
-    r.planner.seed = 1;
-    let planned = plan_mission(&t, &r, &no_progress).unwrap();
-    assert!(planned.check.ok(), "{:?}", planned.check.problems);
-    let flown = planned.check.flown_length_3d_m;
     // Within 5 % of the airplane's estimate; onto the cheapest curve it was 7.8 % over.
     assert!(
         flown <= 1.05 * OMPL_AIRPLANE_M,

@@ -10,9 +10,9 @@
 //! clearance instead of raising them above the ceiling, which is 12 m above the
 //! hill's clearance band there.
 
+mod common;
+
 use mavplan::mission::{Firmware, VehicleKind};
-use mavplan::pipeline::no_progress;
-use mavplan::{MissionRequest, Terrain, Wgs84, plan_mission};
 
 const CHRISTMAS: &str = "dem/christmas_island_5m_mga48.tif";
 
@@ -20,28 +20,25 @@ const CHRISTMAS: &str = "dem/christmas_island_5m_mga48.tif";
 /// `benches/corpus/ompl_results.json`, christmas-07): an independent lower estimate.
 const OMPL_SHORTEST_M: f64 = 2823.7;
 
-fn p(s: &str) -> Wgs84 {
-    s.parse().unwrap()
-}
-
 #[test]
 fn the_way_round_the_far_side_of_the_hill_is_planned_and_flown() {
-    let t = Terrain::open(CHRISTMAS.as_ref()).unwrap();
-    let mut r = MissionRequest::new(
-        p("-10.506253,105.615886"),
-        p("-10.505045,105.618129"),
-        p("-10.489304,105.634449"),
+    let points = [
+        "-10.506253,105.615886",
+        "-10.505045,105.618129",
+        "-10.489304,105.634449",
+    ];
+    let (_, flown) = common::plan_checked(
+        CHRISTMAS,
+        points,
         25.0,
         240.0,
         VehicleKind::Multirotor,
+        |r| {
+            r.aircraft.turn_radius_m = 30.0;
+            r.aircraft.cruise_speed_m_s = 10.0;
+            r.firmware = Firmware::ArduPilot;
+        },
     );
-    r.aircraft.turn_radius_m = 30.0;
-    r.aircraft.cruise_speed_m_s = 10.0;
-    r.firmware = Firmware::ArduPilot;
-    r.planner.seed = 1;
-    let planned = plan_mission(&t, &r, &no_progress).unwrap();
-    assert!(planned.check.ok(), "{:?}", planned.check.problems);
-    let flown = planned.check.flown_length_3d_m;
     assert!(
         flown <= 1.03 * OMPL_SHORTEST_M,
         "{flown:.0} m flown against OMPL's {OMPL_SHORTEST_M} m"

@@ -9,9 +9,9 @@
 //! 1.20-1.23 of OMPL's shortest path. Now each candidate that the buffer leaves
 //! infeasible is also shortcut without it, and each slice gets 13 candidates.
 
+mod common;
+
 use mavplan::mission::{Firmware, VehicleKind};
-use mavplan::pipeline::no_progress;
-use mavplan::{MissionRequest, Terrain, Wgs84, plan_mission};
 
 const EVEREST: &str = "dem/mt_everest_srtm3_voids_epsg4326.tif";
 
@@ -21,27 +21,24 @@ const EVEREST: &str = "dem/mt_everest_srtm3_voids_epsg4326.tif";
 /// flies 68.12 km (`ompl_results_heldout_2028_airplane_takeoff.json`).
 const OMPL_SHORTEST_M: f64 = 63909.3;
 
-fn p(s: &str) -> Wgs84 {
-    s.parse().unwrap()
-}
-
 #[test]
 fn the_short_way_open_only_at_the_upper_slices_is_planned_and_flown() {
-    let t = Terrain::open(EVEREST.as_ref()).unwrap();
-    let mut r = MissionRequest::new(
-        p("27.538954,86.161591"),
-        p("27.532064,86.155194"),
-        p("27.322924,86.755397"),
+    let points = [
+        "27.538954,86.161591",
+        "27.532064,86.155194",
+        "27.322924,86.755397",
+    ];
+    let (_, flown) = common::plan_checked(
+        EVEREST,
+        points,
         120.0,
         4180.0,
         VehicleKind::FixedWing,
+        |r| {
+            r.aircraft.turn_radius_m = 500.0;
+            r.firmware = Firmware::ArduPilot;
+        },
     );
-    r.aircraft.turn_radius_m = 500.0;
-    r.firmware = Firmware::ArduPilot;
-    r.planner.seed = 1;
-    let planned = plan_mission(&t, &r, &no_progress).unwrap();
-    assert!(planned.check.ok(), "{:?}", planned.check.problems);
-    let flown = planned.check.flown_length_3d_m;
     assert!(
         flown <= 1.10 * OMPL_SHORTEST_M,
         "{flown:.0} m flown against OMPL's {OMPL_SHORTEST_M} m"

@@ -59,6 +59,12 @@ pub struct BuildSpec {
     pub loiter_radius_m: f64,
 }
 
+/// NAV_WAYPOINT's params: no hold, the aircraft's acceptance radius, pass through the
+/// waypoint (no orbit), the autopilot's own yaw.
+pub(crate) fn waypoint_params(a: &Aircraft) -> [f32; 4] {
+    [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN]
+}
+
 /// Default loiter radius: a fixed wing circles at 1.5 times its turn radius (at
 /// least 50 m), a multirotor holds position.
 pub fn default_loiter_radius_m(a: &Aircraft) -> f64 {
@@ -131,7 +137,7 @@ pub fn build_mission(
             w.pos.lon_deg,
             alt_in_frame(w),
             spec.frame,
-            [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN],
+            waypoint_params(a),
         ));
     }
     let wp = |c: u16, params: [f32; 4]| {
@@ -152,10 +158,7 @@ pub fn build_mission(
             ));
         }
         EndAction::Land => {
-            m.items.push(wp(
-                cmd::NAV_WAYPOINT,
-                [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN],
-            ));
+            m.items.push(wp(cmd::NAV_WAYPOINT, waypoint_params(a)));
             let mut land = wp(cmd::NAV_LAND, [0.0, 0.0, 0.0, f32::NAN]);
             land.alt_m = match spec.frame {
                 AltFrame::Amsl => last.ground_amsl_m as f32,
@@ -165,10 +168,7 @@ pub fn build_mission(
             m.items.push(land);
         }
         EndAction::Rtl => {
-            m.items.push(wp(
-                cmd::NAV_WAYPOINT,
-                [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN],
-            ));
+            m.items.push(wp(cmd::NAV_WAYPOINT, waypoint_params(a)));
             m.items.push(MissionItem::command_only(
                 cmd::NAV_RETURN_TO_LAUNCH,
                 [0.0; 4],

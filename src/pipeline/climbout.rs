@@ -12,7 +12,7 @@
 
 use crate::coords::Wgs84;
 use crate::formats;
-use crate::mission::build::default_loiter_radius_m;
+use crate::mission::build::{default_loiter_radius_m, waypoint_params};
 use crate::mission::check::{CheckLimits, reach_m, step_of};
 use crate::mission::flight::{
     Flight, FlightSettings, HELIX_EXIT_MARGIN_M, HELIX_EXIT_MARGIN_SHARE, build_flight,
@@ -132,6 +132,17 @@ impl Context<'_> {
                 alt_amsl_m - self.terrain.ground().elevation_m(xy[0], xy[1]).ok()?
             }
         })
+    }
+
+    /// A NAV_WAYPOINT at local `xy`, `alt_amsl_m`, with the aircraft's acceptance
+    /// radius; `None` where the frame cannot say its altitude.
+    fn waypoint(&self, xy: [f64; 2], alt_amsl_m: f64) -> Result<Option<MissionItem>, MissionError> {
+        self.nav(
+            cmd::NAV_WAYPOINT,
+            xy,
+            alt_amsl_m,
+            waypoint_params(self.aircraft),
+        )
     }
 
     fn wgs84(&self, xy: [f64; 2]) -> Result<Wgs84, MissionError> {
@@ -465,13 +476,7 @@ fn climb_outs_to(
         let p_alt = top_alt + ext_m * climb;
         let mut lead = straight.clone();
         if ext_m > 0.0 {
-            let Some(wp) = ctx.nav(
-                cmd::NAV_WAYPOINT,
-                p,
-                p_alt,
-                [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN],
-            )?
-            else {
+            let Some(wp) = ctx.waypoint(p, p_alt)? else {
                 continue;
             };
             lead.items.insert(2, wp);
@@ -526,12 +531,7 @@ fn climb_outs_to(
                         exit[0] + (w[0] - exit[0]) * ramp_m / leg,
                         exit[1] + (w[1] - exit[1]) * ramp_m / leg,
                     ];
-                    if let Some(wp) = ctx.nav(
-                        cmd::NAV_WAYPOINT,
-                        k,
-                        first_wp[2],
-                        [0.0, a.acceptance_radius_m as f32, 0.0, f32::NAN],
-                    )? {
+                    if let Some(wp) = ctx.waypoint(k, first_wp[2])? {
                         let mut ramped = m.clone();
                         ramped.items.insert(insert_at + 1, wp);
                         out.push(ramped);

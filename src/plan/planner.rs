@@ -342,26 +342,24 @@ pub enum PlanError {
     },
 }
 
-/// Every requirement an infeasible curve fails, worst first as [`binding_of`] ranks
-/// them, without their places.
-fn bindings_of(c: &CostTerms, p: &CostParams) -> Vec<Binding> {
+/// Every requirement an infeasible curve fails, and where, worst first: inside terrain
+/// or unknown ground, then clearance, altitude band, turn radius, slope.
+fn violations_of(c: &CostTerms, p: &CostParams) -> Vec<(Binding, [f64; 2])> {
     let mut out = Vec::new();
     if c.min_clearance_m == f64::NEG_INFINITY || c.min_agl_m == f64::NEG_INFINITY {
-        out.push(Binding::UnknownTerrain);
+        out.push((Binding::UnknownTerrain, c.min_clearance_xy_m));
     } else if c.min_clearance_m < p.clearance_m {
-        out.push(Binding::Clearance {
-            by_m: p.clearance_m - c.min_clearance_m,
-        });
+        let by_m = p.clearance_m - c.min_clearance_m;
+        out.push((Binding::Clearance { by_m }, c.min_clearance_xy_m));
     }
     if c.max_alt_m > p.ceiling_amsl_m {
-        out.push(Binding::AltitudeBand { alt_m: c.max_alt_m });
+        out.push((Binding::AltitudeBand { alt_m: c.max_alt_m }, c.worst_xy_m));
     } else if c.min_alt_m < p.floor_amsl_m {
-        out.push(Binding::AltitudeBand { alt_m: c.min_alt_m });
+        out.push((Binding::AltitudeBand { alt_m: c.min_alt_m }, c.worst_xy_m));
     }
     if c.min_radius_m < p.turn_radius_m {
-        out.push(Binding::TurnRadius {
-            radius_m: c.min_radius_m,
-        });
+        let radius_m = c.min_radius_m;
+        out.push((Binding::TurnRadius { radius_m }, c.min_radius_xy_m));
     }
     let too_steep = match (p.max_climb_deg, p.max_descent_deg) {
         (Some(up), _) if c.steepest_deg > up => true,
@@ -369,47 +367,23 @@ fn bindings_of(c: &CostTerms, p: &CostParams) -> Vec<Binding> {
         _ => false,
     };
     if too_steep {
-        out.push(Binding::Slope {
-            angle_deg: c.steepest_deg,
-        });
+        let angle_deg = c.steepest_deg;
+        out.push((Binding::Slope { angle_deg }, c.steepest_xy_m));
     }
     out
 }
 
-/// What binds for an infeasible curve, and where: the worst violation first (inside
-/// terrain or unknown ground, then clearance, altitude band, turn radius, slope).
-fn binding_of(c: &CostTerms, p: &CostParams) -> (Binding, [f64; 2]) {
-    if c.min_clearance_m == f64::NEG_INFINITY || c.min_agl_m == f64::NEG_INFINITY {
-        return (Binding::UnknownTerrain, c.min_clearance_xy_m);
-    }
-    if c.min_clearance_m < p.clearance_m {
-        return (
-            Binding::Clearance {
-                by_m: p.clearance_m - c.min_clearance_m,
-            },
-            c.min_clearance_xy_m,
-        );
-    }
-    if c.max_alt_m > p.ceiling_amsl_m {
-        return (Binding::AltitudeBand { alt_m: c.max_alt_m }, c.worst_xy_m);
-    }
-    if c.min_alt_m < p.floor_amsl_m {
-        return (Binding::AltitudeBand { alt_m: c.min_alt_m }, c.worst_xy_m);
-    }
-    if c.min_radius_m < p.turn_radius_m {
-        return (
-            Binding::TurnRadius {
-                radius_m: c.min_radius_m,
-            },
-            c.min_radius_xy_m,
-        );
-    }
-    (
+/// What binds for an infeasible curve, and where ([`violations_of`]'s first; the slope
+/// when it finds none), and the rest the curve fails.
+fn binding_of(c: &CostTerms, p: &CostParams) -> ((Binding, [f64; 2]), Vec<Binding>) {
+    let mut all = violations_of(c, p).into_iter();
+    let first = all.next().unwrap_or((
         Binding::Slope {
             angle_deg: c.steepest_deg,
         },
         c.steepest_xy_m,
-    )
+    ));
+    (first, all.map(|(b, _)| b).collect())
 }
 
 /// The free area, its skeleton and their grid (what `mavplan skeleton` writes).
@@ -714,11 +688,7 @@ fn ease_candidates<'g>(
     problem_at: &(dyn Fn(f64, f64) -> CurveProblem<'g> + Sync),
     fine_step: f64,
 ) {
-    let best_feasible = scored
-        .iter()
-        .filter(|c| c.0.cost.feasible)
-        .map(|c| c.0.cost.j_cost)
-        .fold(f64::INFINITY, f64::min);
+    let best_feasible = best_feasible_j_cost(scored).unwrap_or(f64::INFINITY);
     let mut sharp: Vec<usize> = (0..scored.len())
         .filter(|&i| {
             let c = &scored[i].0.cost;
@@ -778,12 +748,7 @@ fn one_per_way(order: &[usize], scored: &[(Candidate, Vec<f64>)], n: usize) -> V
 pub const REPAIR_SWARMS: usize = 1;
 
 fn repair_picks(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Vec<usize> {
-    let Some(best_feasible) = scored
-        .iter()
-        .filter(|c| c.0.cost.feasible)
-        .map(|c| c.0.cost.j_cost)
-        .min_by(f64::total_cmp)
-    else {
+    let Some(best_feasible) = best_feasible_j_cost(scored) else {
         return Vec::new();
     };
     let mut pool: Vec<usize> = (0..scored.len())
@@ -802,17 +767,24 @@ fn repair_picks(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Vec<usize
     pool
 }
 
-/// A swarm for the cheapest infeasible way, where it is cheaper than the best feasible
-/// candidate and another way than those `picked`. [`repair_picks`] takes the one that
-/// fails by the least, which is often a way nearly as long as the feasible ones; the
-/// shortest way can fail by more and still be repaired by its swarm (exploradores-02:
-/// 1.084-1.089 of OMPL's length on the three seeds, against 1.084-1.101 without it).
-fn short_repair_pick(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Option<usize> {
-    let best_feasible = scored
+/// The least J_cost of the feasible candidates, `None` when none is feasible.
+fn best_feasible_j_cost(scored: &[(Candidate, Vec<f64>)]) -> Option<f64> {
+    scored
         .iter()
         .filter(|c| c.0.cost.feasible)
         .map(|c| c.0.cost.j_cost)
-        .min_by(f64::total_cmp)?;
+        .min_by(f64::total_cmp)
+}
+
+/// A swarm for the cheapest infeasible way, where it is cheaper than the best feasible
+/// candidate and another way than those `picked`. [`repair_picks`] takes the one that
+/// fails by the least, which is often a way nearly as long as the feasible ones; the
+/// shortest way can fail by more and still be repaired by its swarm (exploradores-02
+/// with 25 candidates: 1.084-1.089 of OMPL's length on the three seeds, against
+/// 1.084-1.101 without it; with 50 the cheapest infeasible way there is also the least
+/// infeasible, which the repair swarm already has, and seeds 1 and 3 fly 1.101 again).
+fn short_repair_pick(scored: &[(Candidate, Vec<f64>)], picked: &[usize]) -> Option<usize> {
+    let best_feasible = best_feasible_j_cost(scored)?;
     (0..scored.len())
         .filter(|&i| {
             let c = &scored[i].0.cost;
@@ -991,12 +963,7 @@ pub fn plan_route_with_progress(
     route.times.slices_s = slices_s;
     route.notes = notes;
     if !route.feasible {
-        let limits = checked_cost_params(req);
-        let (binding, at) = binding_of(&route.cost, &limits);
-        let also = bindings_of(&route.cost, &limits)
-            .into_iter()
-            .filter(|b| std::mem::discriminant(b) != std::mem::discriminant(&binding))
-            .collect();
+        let ((binding, at), also) = binding_of(&route.cost, &checked_cost_params(req));
         return Err(PlanError::NoFeasibleRoute {
             j_res: route.cost.j_res,
             binding,
@@ -1168,14 +1135,18 @@ fn plan_slices(
         out
     };
     let mut scored = shortcut(&jobs, 0.25 * rho);
+    let passes: Vec<bool> = found
+        .iter()
+        .map(|f| {
+            scored
+                .iter()
+                .any(|c| c.0.cost.feasible && c.0.skeleton_alt_amsl_m == f.alt_m)
+        })
+        .collect();
     let unbuffered: Vec<(usize, usize)> = jobs
         .iter()
         .copied()
-        .filter(|&(si, _)| {
-            !scored
-                .iter()
-                .any(|c| c.0.cost.feasible && c.0.skeleton_alt_amsl_m == found[si].alt_m)
-        })
+        .filter(|&(si, _)| !passes[si])
         .collect();
     scored.extend(shortcut(&unbuffered, 0.0));
     ease_candidates(&mut scored, &problem_at, fine_step);
@@ -1615,7 +1586,7 @@ mod tests {
             max_alt_m: req.ceiling_amsl_m - 10.0,
             min_alt_m: req.floor_amsl_m + 10.0,
         };
-        let (b, _) = binding_of(&c, &checked_cost_params(&req));
+        let ((b, _), _) = binding_of(&c, &checked_cost_params(&req));
         assert!(matches!(b, Binding::Slope { .. }), "{b:?}");
         // A fixed wing is held to 1.1 x 150 = 165 m: a curve at 160 m binds on its turn.
         req.turn_check_factor = TURN_RADIUS_CHECK_FACTOR;
@@ -1623,7 +1594,7 @@ mod tests {
             min_radius_m: 160.0,
             ..c
         };
-        let (b, _) = binding_of(&c, &checked_cost_params(&req));
+        let ((b, _), _) = binding_of(&c, &checked_cost_params(&req));
         assert!(
             matches!(b, Binding::TurnRadius { radius_m } if radius_m == 160.0),
             "{b:?}"
@@ -1637,18 +1608,17 @@ mod tests {
             ..c
         };
         let limits = checked_cost_params(&req);
-        let (b, _) = binding_of(&c, &limits);
+        let ((b, _), also) = binding_of(&c, &limits);
         assert_eq!(b, Binding::UnknownTerrain);
         assert_eq!(
-            bindings_of(&c, &limits),
+            also,
             vec![
-                Binding::UnknownTerrain,
                 Binding::TurnRadius { radius_m: 160.0 },
                 Binding::Slope { angle_deg: 20.0 },
             ]
         );
         assert_eq!(
-            also_text(&bindings_of(&c, &limits)[1..]),
+            also_text(&also),
             "; besides what binds, the best curve turns at 160 m and climbs at 20.0°"
         );
         // A curve that fails on one requirement alone says nothing more.
@@ -1659,10 +1629,10 @@ mod tests {
             steepest_deg: 5.0,
             ..c
         };
-        assert_eq!(
-            bindings_of(&c, &limits),
-            vec![Binding::Clearance { by_m: 5.0 }]
-        );
+        let ((b, _), also) = binding_of(&c, &limits);
+        assert_eq!(b, Binding::Clearance { by_m: 5.0 });
+        assert_eq!(also, vec![]);
+        assert_eq!(also_text(&also), "");
     }
 
     #[test]
@@ -1671,23 +1641,19 @@ mod tests {
         let mut req = request();
         req.turn_radius_m = 1.0e6;
         req.generations = 2;
-        match plan_route(&g, &req) {
-            Err(e @ PlanError::NoFeasibleRoute { .. }) => {
-                let PlanError::NoFeasibleRoute { binding, also, .. } = &e else {
-                    unreachable!()
-                };
-                assert!(matches!(binding, Binding::TurnRadius { .. }), "{binding:?}");
-                assert!(
-                    also.iter()
-                        .all(|b| !matches!(b, Binding::TurnRadius { .. })),
-                    "{also:?}"
-                );
-                assert!(
-                    e.to_string().contains("what binds is the turn radius"),
-                    "{e}"
-                );
-            }
-            other => panic!("{other:?}"),
-        }
+        let e = plan_route(&g, &req).unwrap_err();
+        let PlanError::NoFeasibleRoute { binding, also, .. } = &e else {
+            panic!("{e:?}")
+        };
+        assert!(matches!(binding, Binding::TurnRadius { .. }), "{binding:?}");
+        assert!(
+            also.iter()
+                .all(|b| !matches!(b, Binding::TurnRadius { .. })),
+            "{also:?}"
+        );
+        assert!(
+            e.to_string().contains("what binds is the turn radius"),
+            "{e}"
+        );
     }
 }
