@@ -28,7 +28,7 @@ use super::ease::ease_sharp_corners;
 use super::free::{FreeMask, resample_factor};
 use super::graph::{ProjectError, SkeletonGraph, free_components, project_points};
 use super::pso::{self, CurveProblem, PsoParams};
-use super::shortcut::{DepartureRoom, SightLimits, fit_fillets, fix_departure, pull};
+use super::shortcut::{DepartureRoom, Sight, SightLimits, fit_fillets, fix_departure, pull};
 use super::slice::{bottleneck_paths, slice_altitudes_m};
 use super::thinning::zhang_suen;
 use crate::terrain::ElevationGrid;
@@ -1077,12 +1077,13 @@ fn plan_slices(
             floor_amsl_m: req.floor_amsl_m,
             step_m: 0.5 * grid.raster.dx.min(grid.raster.dy),
         };
+        let sight = Sight::new(grid, limits);
         let mut out: Vec<(Candidate, Vec<f64>)> = jobs
             .par_iter()
             .map(|&(si, ci)| {
                 let s = &found[si];
                 let (len, line) = &s.lines[ci];
-                let pulled = pull(grid, line, 1, &limits);
+                let pulled = pull(&sight, line, 1);
                 let problem = problem_at(s.alt_m, fine_step);
                 // Both ways of making room for the departure turn, the better kept
                 // (passing first, then cheaper): see `DepartureRoom`. Where the
@@ -1091,7 +1092,7 @@ fn plan_slices(
                 let mut departures: Vec<Vec<[f64; 3]>> = Vec::with_capacity(2);
                 for room in [DepartureRoom::FromStart, DepartureRoom::PastD] {
                     let mut verts = pulled.clone();
-                    fix_departure(grid, &mut verts, rho, &limits, room);
+                    fix_departure(&sight, &mut verts, rho, room);
                     if !departures.contains(&verts) {
                         departures.push(verts);
                     }
@@ -1099,7 +1100,7 @@ fn plan_slices(
                 let (c, movable) = departures
                     .into_iter()
                     .map(|mut verts| {
-                        fit_fillets(grid, &mut verts, 1, rho, &limits);
+                        fit_fillets(&sight, &mut verts, 1, rho);
                         let movable: Vec<f64> = verts[2..verts.len() - 1]
                             .iter()
                             .flat_map(|p| p.iter().copied())

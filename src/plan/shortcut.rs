@@ -30,6 +30,47 @@ pub struct SightLimits {
     pub step_m: f64,
 }
 
+/// Line of sight over one grid under one set of limits, each leg's answer remembered.
+/// The candidates of a slice are the k shortest skeleton paths, which share most of
+/// their pixels, so their string-pulling, fillets and departures ask about the same
+/// legs again and again: on the shipped Rainier and Everest missions only a quarter
+/// to a third of the legs asked are distinct. The answer is [`in_sight`]'s, so a
+/// remembered leg comes to the same polyline.
+pub struct Sight<'g> {
+    pub grid: &'g ElevationGrid,
+    pub limits: SightLimits,
+    legs: std::sync::Mutex<LegMemo>,
+}
+
+/// A leg's end points (their bits) -> in sight. Hashed with foldhash: the keys are our
+/// own numbers, which need no defence against crafted collisions.
+type LegMemo = std::collections::HashMap<[u64; 6], bool, foldhash::fast::RandomState>;
+
+impl<'g> Sight<'g> {
+    pub fn new(grid: &'g ElevationGrid, limits: SightLimits) -> Self {
+        Sight {
+            grid,
+            limits,
+            legs: Default::default(),
+        }
+    }
+
+    /// [`in_sight`] of a -> b, asked of the grid once per leg. The lock is not held
+    /// while the leg is probed, so two threads may probe one leg at once; both get
+    /// the same answer.
+    pub fn sees(&self, a: [f64; 3], b: [f64; 3]) -> bool {
+        let key = [a[0], a[1], a[2], b[0], b[1], b[2]].map(f64::to_bits);
+        if let Some(seen) = self.legs.lock().ok().and_then(|m| m.get(&key).copied()) {
+            return seen;
+        }
+        let seen = in_sight(self.grid, a, b, &self.limits);
+        if let Ok(mut m) = self.legs.lock() {
+            m.insert(key, seen);
+        }
+        seen
+    }
+}
+
 /// Whether the straight 3-D leg a -> b keeps the limits everywhere.
 pub fn in_sight(grid: &ElevationGrid, a: [f64; 3], b: [f64; 3], l: &SightLimits) -> bool {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
@@ -58,12 +99,7 @@ pub fn in_sight(grid: &ElevationGrid, a: [f64; 3], b: [f64; 3], l: &SightLimits)
 
 /// Greedy line-of-sight shortcut of `pts`, keeping `pts[..=fixed]` (S and D) as they
 /// are. Returns the kept vertices (first and last always).
-pub fn pull(
-    grid: &ElevationGrid,
-    pts: &[[f64; 3]],
-    fixed: usize,
-    l: &SightLimits,
-) -> Vec<[f64; 3]> {
+pub fn pull(sight: &Sight, pts: &[[f64; 3]], fixed: usize) -> Vec<[f64; 3]> {
     if pts.len() <= fixed + 2 {
         return pts.to_vec();
     }
@@ -72,7 +108,7 @@ pub fn pull(
     let mut i = fixed;
     while i < last {
         let a = pts[i];
-        let good = crate::gallop::farthest(i + 1, last, |j| in_sight(grid, a, pts[j], l));
+        let good = crate::gallop::farthest(i + 1, last, |j| sight.sees(a, pts[j]));
         out.push(pts[good]);
         i = good;
     }
@@ -83,7 +119,7 @@ pub fn pull(
         changed = false;
         let mut k = fixed + 1;
         while k + 1 < out.len() {
-            if in_sight(grid, out[k - 1], out[k + 1], l) {
+            if sight.sees(out[k - 1], out[k + 1]) {
                 out.remove(k);
                 changed = true;
             } else {
@@ -147,13 +183,7 @@ fn meet(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> Option<[f64; 3]> 
 /// when both turn the same way) or drop one of them, whichever keeps every leg in
 /// sight. The vertices up to `fixed` stay. What cannot be fixed is left for the
 /// curvature check.
-pub fn fit_fillets(
-    grid: &ElevationGrid,
-    v: &mut Vec<[f64; 3]>,
-    fixed: usize,
-    rho_m: f64,
-    l: &SightLimits,
-) {
+pub fn fit_fillets(sight: &Sight, v: &mut Vec<[f64; 3]>, fixed: usize, rho_m: f64) {
     let mut skip_until = 0;
     for _round in 0..4 * v.len() + 8 {
         let (legs, tl, cross) = tangents(v, rho_m);
@@ -169,18 +199,18 @@ pub fn fit_fillets(
             && k > fixed
             && cross[k] * cross[k + 1] > 0.0
             && let Some(x) = meet(v[k - 1], v[k], v[k + 1], v[k + 2])
-            && in_sight(grid, v[k - 1], x, l)
-            && in_sight(grid, x, v[k + 2], l)
+            && sight.sees(v[k - 1], x)
+            && sight.sees(x, v[k + 2])
         {
             v[k] = x;
             v.remove(k + 1);
             continue;
         }
-        if k > fixed && k >= 1 && in_sight(grid, v[k - 1], v[k + 1], l) {
+        if k > fixed && k >= 1 && sight.sees(v[k - 1], v[k + 1]) {
             v.remove(k);
             continue;
         }
-        if k + 1 < last && k + 1 > fixed && in_sight(grid, v[k], v[k + 2], l) {
+        if k + 1 < last && k + 1 > fixed && sight.sees(v[k], v[k + 2]) {
             v.remove(k + 1);
             continue;
         }
@@ -212,13 +242,7 @@ pub enum DepartureRoom {
 /// a leg of about two radii between them (corner E to the side of the next vertex),
 /// the way an aircraft turns round after its initial heading. New corners are kept
 /// only when their legs are in sight. `v` is S, D, ..., G.
-pub fn fix_departure(
-    grid: &ElevationGrid,
-    v: &mut Vec<[f64; 3]>,
-    rho_m: f64,
-    l: &SightLimits,
-    room: DepartureRoom,
-) {
+pub fn fix_departure(sight: &Sight, v: &mut Vec<[f64; 3]>, rho_m: f64, room: DepartureRoom) {
     if v.len() < 3 {
         return;
     }
@@ -246,7 +270,7 @@ pub fn fix_departure(
         let first = beyond_d(tangent_m);
         for extra_m in [0.0, 0.5 * rho_m, rho_m, 2.0 * rho_m] {
             let ds = along(first + extra_m);
-            if in_sight(grid, d, ds, l) && in_sight(grid, ds, nx, l) {
+            if sight.sees(d, ds) && sight.sees(ds, nx) {
                 v.insert(2, ds);
                 return;
             }
@@ -286,7 +310,7 @@ pub fn fix_departure(
                 let extra: Vec<[f64; 3]> = if reach > sd { vec![ds, e] } else { vec![e] };
                 let mut prev = d;
                 let ok = extra.iter().chain(std::iter::once(&nx)).all(|&p| {
-                    let seen = in_sight(grid, prev, p, l);
+                    let seen = sight.sees(prev, p);
                     prev = p;
                     seen
                 });
@@ -563,8 +587,9 @@ mod tests {
                 before < 1.1 * r,
                 "{turn_deg}°: the turn at D was {before:.0} m"
             );
-            fix_departure(&g, &mut v, rho, &l, DepartureRoom::PastD);
-            fit_fillets(&g, &mut v, 1, rho, &l);
+            let sight = Sight::new(&g, l);
+            fix_departure(&sight, &mut v, rho, DepartureRoom::PastD);
+            fit_fillets(&sight, &mut v, 1, rho);
             assert_eq!(v[..2], [s, d]);
             let after = tightest_radius_m(&v, rho, 20.0);
             assert!(after >= 1.1 * r, "{turn_deg}°: {after:.0} m, {v:?}");
@@ -603,7 +628,7 @@ mod tests {
         for k in 0..80 {
             pts.push([800.0, 900.0 - 10.0 * k as f64, 100.0]);
         }
-        let out = pull(&g, &pts, 1, &l);
+        let out = pull(&Sight::new(&g, l), &pts, 1);
         assert_eq!(out[..2], pts[..2]);
         assert!(out.len() >= 4 && out.len() <= 6, "{out:?}");
         for w in out.windows(2) {
