@@ -88,161 +88,275 @@ pub struct CostTerms {
 
 /// Evaluate the cost of a curve given by its samples (first = S, last = G).
 pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> CostTerms {
-    let ns = samples.len();
-    let mut inside = vec![false; ns];
-    let mut unsafe_ = vec![false; ns];
-    let mut min_agl = f64::INFINITY;
-    let mut worst = [samples[0][0], samples[0][1]];
-    let mut min_clear = f64::INFINITY;
-    let mut min_clear_xy = worst;
-    let mut max_alt = f64::NEG_INFINITY;
-    let mut min_alt = f64::INFINITY;
-    for (j, s) in samples.iter().enumerate() {
-        let ground = grid.elevation_m(s[0], s[1]);
-        let agl = match ground {
-            Ok(g) => s[2] - g,
-            Err(_) => f64::NEG_INFINITY,
+    let shape = Shape::of(samples, p);
+    let ground = GroundPass::along(grid, samples, p, None).expect("no early stop asked");
+    shape.cost(ground, samples.len())
+}
+
+/// [`evaluate`]'s terms when its fitness is below `bound`, else `None`; what it
+/// returns is [`evaluate`]'s to the bit. The swarm keeps a particle's new position only
+/// when it is fitter than the particle's best, and once that best is feasible (fitness
+/// = J_cost < 1; an infeasible curve's is 1 + J_res > 1, Deb's rule) a new position
+/// that turns too sharply, costs J_cost >= bound on its shape alone, or comes too near
+/// the ground at any sample can only lose. The shape costs a fraction of the ground
+/// under it, so such positions are turned down before or part-way through the ground.
+pub fn evaluate_below(
+    grid: &ElevationGrid,
+    samples: &[[f64; 3]],
+    p: &CostParams,
+    bound: f64,
+) -> Option<CostTerms> {
+    let shape = Shape::of(samples, p);
+    let stop_early = bound <= 1.0;
+    if stop_early && (shape.sharp > 0 || shape.j_cost >= bound) {
+        return None;
+    }
+    let ground = GroundPass::along(grid, samples, p, stop_early.then_some(&shape.chord_m[..]))?;
+    Some(shape.cost(ground, samples.len()))
+}
+
+/// What the samples' geometry alone gives: length, turning, curvature and slopes.
+struct Shape {
+    /// 3-D length of each chord (sample j to j + 1).
+    chord_m: Vec<f64>,
+    length: f64,
+    /// Interior samples that turn more tightly than the turn radius or climb or
+    /// descend more steeply than the limits.
+    sharp: usize,
+    kappa_hi: f64,
+    kappa_xy: Option<[f64; 2]>,
+    steep_hi: f64,
+    steep_xy: Option<[f64; 2]>,
+    j3: f64,
+    j4: f64,
+    j5: f64,
+    j_cost: f64,
+}
+
+impl Shape {
+    fn of(samples: &[[f64; 3]], p: &CostParams) -> Shape {
+        let ns = samples.len();
+        let mut chord_m = Vec::with_capacity(ns.saturating_sub(1));
+        let mut length = 0.0;
+        let mut turning = 0.0;
+        let mut prev_dir: Option<(f64, f64)> = None;
+        for j in 0..ns.saturating_sub(1) {
+            let (a, b) = (samples[j], samples[j + 1]);
+            let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            chord_m.push(len);
+            length += len;
+            if len > 0.0 {
+                let heading = d[1].atan2(d[0]);
+                let pitch = d[2].atan2((d[0] * d[0] + d[1] * d[1]).sqrt());
+                if let Some((h0, p0)) = prev_dir {
+                    let mut dh = heading - h0;
+                    if dh > std::f64::consts::PI {
+                        dh -= 2.0 * std::f64::consts::PI;
+                    } else if dh < -std::f64::consts::PI {
+                        dh += 2.0 * std::f64::consts::PI;
+                    }
+                    turning += dh.abs() + (pitch - p0).abs();
+                }
+                prev_dir = Some((heading, pitch));
+            }
+        }
+        let kappa_max = 1.0 / p.turn_radius_m;
+        let up = p
+            .max_climb_deg
+            .map_or(f64::INFINITY, |d| d.to_radians().tan());
+        let down = p
+            .max_descent_deg
+            .map_or(f64::INFINITY, |d| d.to_radians().tan());
+        let mut sharp = 0usize;
+        let mut kappa_hi = 0.0f64;
+        let mut kappa_xy = None;
+        let mut steep_hi = 0.0f64;
+        let mut steep_xy = None;
+        for j in 1..ns.saturating_sub(1) {
+            let k = menger_curvature(samples[j - 1], samples[j], samples[j + 1]);
+            if k > kappa_hi {
+                kappa_hi = k;
+                kappa_xy = Some([samples[j][0], samples[j][1]]);
+            }
+            let (a, b) = (samples[j], samples[j + 1]);
+            let run = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let slope = if run > 0.0 { (b[2] - a[2]) / run } else { 0.0 };
+            if slope.abs() > steep_hi.abs() {
+                steep_hi = slope;
+                steep_xy = Some([a[0], a[1]]);
+            }
+            if k > kappa_max || slope > up || -slope > down {
+                sharp += 1;
+            }
+        }
+        let j3 = if ns > 2 {
+            sharp as f64 / (ns - 2) as f64
+        } else {
+            0.0
         };
-        // Clearance against the highest ground across the corridor (unknown ground in
-        // it is as bad as ground at the aircraft's own height).
-        let corridor_agl = if p.lateral_margin_m > 0.0
-            && let Ok(centre) = ground
-        {
-            let (a, b) = (samples[j.saturating_sub(1)], samples[(j + 1).min(ns - 1)]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let l = dx.hypot(dy);
-            let dir = if l > 0.0 {
-                [dx / l, dy / l]
+        let straight = super::bspline::dist(samples[0], samples[ns - 1]);
+        let j4 = if length > 0.0 {
+            ((length - straight) / length).max(0.0)
+        } else {
+            0.0
+        };
+        let j5 = turning / (turning + std::f64::consts::PI);
+        let wsum = p.w_length + p.w_turn;
+        let j_cost = if wsum > 0.0 {
+            (p.w_length * j4 + p.w_turn * j5) / wsum
+        } else {
+            0.0
+        };
+        Shape {
+            chord_m,
+            length,
+            sharp,
+            kappa_hi,
+            kappa_xy,
+            steep_hi,
+            steep_xy,
+            j3,
+            j4,
+            j5,
+            j_cost,
+        }
+    }
+
+    /// All the terms, from the shape and the ground under it.
+    fn cost(self, g: GroundPass, ns: usize) -> CostTerms {
+        let mut l_inside = 0.0;
+        let mut l_unsafe = 0.0;
+        for (j, &len) in self.chord_m.iter().enumerate() {
+            l_inside += 0.5 * len * (g.inside[j] as u8 + g.inside[j + 1] as u8) as f64;
+            l_unsafe += 0.5 * len * (g.unsafe_[j] as u8 + g.unsafe_[j + 1] as u8) as f64;
+        }
+        let length = self.length;
+        let (j1, j2) = if length > 0.0 {
+            (l_inside / length, l_unsafe / length)
+        } else {
+            ((g.inside[0] as u8) as f64, (g.unsafe_[0] as u8) as f64)
+        };
+        let j3 = self.j3;
+        let j_res = (j1 + j2 + j3) / 3.0;
+        let feasible = j_res == 0.0;
+        debug_assert_eq!(g.inside.len(), ns);
+        CostTerms {
+            j1,
+            j2,
+            j3,
+            j_res,
+            j4: self.j4,
+            j5: self.j5,
+            j_cost: self.j_cost,
+            fitness: if feasible { self.j_cost } else { 1.0 + j_res },
+            feasible,
+            length_m: length,
+            min_agl_m: g.min_agl,
+            worst_xy_m: g.worst,
+            min_clearance_m: g.min_clear,
+            min_clearance_xy_m: g.min_clear_xy,
+            min_radius_m: if self.kappa_hi > 0.0 {
+                1.0 / self.kappa_hi
             } else {
-                [1.0, 0.0]
-            };
-            match grid.corridor_max_around_m(s[0], s[1], dir, p.lateral_margin_m, centre) {
+                f64::INFINITY
+            },
+            min_radius_xy_m: self.kappa_xy.unwrap_or(g.worst),
+            steepest_deg: self.steep_hi.atan().to_degrees(),
+            steepest_xy_m: self.steep_xy.unwrap_or(g.worst),
+            max_alt_m: g.max_alt,
+            min_alt_m: g.min_alt,
+        }
+    }
+}
+
+/// What the ground under the samples gives: which are inside terrain or the altitude
+/// band, which are closer than the clearance, and the lowest heights above ground.
+struct GroundPass {
+    inside: Vec<bool>,
+    unsafe_: Vec<bool>,
+    min_agl: f64,
+    worst: [f64; 2],
+    min_clear: f64,
+    min_clear_xy: [f64; 2],
+    max_alt: f64,
+    min_alt: f64,
+}
+
+impl GroundPass {
+    /// With `stop_at` (the chord lengths), `None` at the first sample that is inside
+    /// or too near and ends a chord of some length: J1 or J2 is then above 0.
+    fn along(
+        grid: &ElevationGrid,
+        samples: &[[f64; 3]],
+        p: &CostParams,
+        stop_at: Option<&[f64]>,
+    ) -> Option<GroundPass> {
+        let ns = samples.len();
+        let mut inside = vec![false; ns];
+        let mut unsafe_ = vec![false; ns];
+        let mut min_agl = f64::INFINITY;
+        let mut worst = [samples[0][0], samples[0][1]];
+        let mut min_clear = f64::INFINITY;
+        let mut min_clear_xy = worst;
+        let mut max_alt = f64::NEG_INFINITY;
+        let mut min_alt = f64::INFINITY;
+        for (j, s) in samples.iter().enumerate() {
+            let ground = grid.elevation_m(s[0], s[1]);
+            let agl = match ground {
                 Ok(g) => s[2] - g,
                 Err(_) => f64::NEG_INFINITY,
-            }
-        } else {
-            agl
-        };
-        if corridor_agl < min_clear {
-            min_clear = corridor_agl;
-            min_clear_xy = [s[0], s[1]];
-        }
-        max_alt = max_alt.max(s[2]);
-        min_alt = min_alt.min(s[2]);
-        if agl < min_agl {
-            min_agl = agl;
-            worst = [s[0], s[1]];
-        }
-        let out_of_band = s[2] > p.ceiling_amsl_m || s[2] < p.floor_amsl_m;
-        inside[j] = agl < 0.0 || out_of_band;
-        unsafe_[j] = !inside[j] && corridor_agl < p.clearance_m;
-    }
-    let mut length = 0.0;
-    let mut l_inside = 0.0;
-    let mut l_unsafe = 0.0;
-    let mut turning = 0.0;
-    let mut prev_dir: Option<(f64, f64)> = None;
-    for j in 0..ns.saturating_sub(1) {
-        let (a, b) = (samples[j], samples[j + 1]);
-        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        length += len;
-        l_inside += 0.5 * len * (inside[j] as u8 + inside[j + 1] as u8) as f64;
-        l_unsafe += 0.5 * len * (unsafe_[j] as u8 + unsafe_[j + 1] as u8) as f64;
-        if len > 0.0 {
-            let heading = d[1].atan2(d[0]);
-            let pitch = d[2].atan2((d[0] * d[0] + d[1] * d[1]).sqrt());
-            if let Some((h0, p0)) = prev_dir {
-                let mut dh = heading - h0;
-                if dh > std::f64::consts::PI {
-                    dh -= 2.0 * std::f64::consts::PI;
-                } else if dh < -std::f64::consts::PI {
-                    dh += 2.0 * std::f64::consts::PI;
+            };
+            // Clearance against the highest ground across the corridor (unknown ground
+            // in it is as bad as ground at the aircraft's own height).
+            let corridor_agl = if p.lateral_margin_m > 0.0
+                && let Ok(centre) = ground
+            {
+                let (a, b) = (samples[j.saturating_sub(1)], samples[(j + 1).min(ns - 1)]);
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let l = dx.hypot(dy);
+                let dir = if l > 0.0 {
+                    [dx / l, dy / l]
+                } else {
+                    [1.0, 0.0]
+                };
+                match grid.corridor_max_around_m(s[0], s[1], dir, p.lateral_margin_m, centre) {
+                    Ok(g) => s[2] - g,
+                    Err(_) => f64::NEG_INFINITY,
                 }
-                turning += dh.abs() + (pitch - p0).abs();
+            } else {
+                agl
+            };
+            if corridor_agl < min_clear {
+                min_clear = corridor_agl;
+                min_clear_xy = [s[0], s[1]];
             }
-            prev_dir = Some((heading, pitch));
+            max_alt = max_alt.max(s[2]);
+            min_alt = min_alt.min(s[2]);
+            if agl < min_agl {
+                min_agl = agl;
+                worst = [s[0], s[1]];
+            }
+            let out_of_band = s[2] > p.ceiling_amsl_m || s[2] < p.floor_amsl_m;
+            inside[j] = agl < 0.0 || out_of_band;
+            unsafe_[j] = !inside[j] && corridor_agl < p.clearance_m;
+            if let Some(chord_m) = stop_at
+                && (inside[j] || unsafe_[j])
+                && ((j > 0 && chord_m[j - 1] > 0.0) || chord_m.get(j).is_some_and(|&c| c > 0.0))
+            {
+                return None;
+            }
         }
-    }
-    let kappa_max = 1.0 / p.turn_radius_m;
-    let up = p
-        .max_climb_deg
-        .map_or(f64::INFINITY, |d| d.to_radians().tan());
-    let down = p
-        .max_descent_deg
-        .map_or(f64::INFINITY, |d| d.to_radians().tan());
-    let mut sharp = 0usize;
-    let mut kappa_hi = 0.0f64;
-    let mut kappa_xy = worst;
-    let mut steep_hi = 0.0f64;
-    let mut steep_xy = worst;
-    for j in 1..ns.saturating_sub(1) {
-        let k = menger_curvature(samples[j - 1], samples[j], samples[j + 1]);
-        if k > kappa_hi {
-            kappa_hi = k;
-            kappa_xy = [samples[j][0], samples[j][1]];
-        }
-        let (a, b) = (samples[j], samples[j + 1]);
-        let run = (b[0] - a[0]).hypot(b[1] - a[1]);
-        let slope = if run > 0.0 { (b[2] - a[2]) / run } else { 0.0 };
-        if slope.abs() > steep_hi.abs() {
-            steep_hi = slope;
-            steep_xy = [a[0], a[1]];
-        }
-        if k > kappa_max || slope > up || -slope > down {
-            sharp += 1;
-        }
-    }
-    let (j1, j2) = if length > 0.0 {
-        (l_inside / length, l_unsafe / length)
-    } else {
-        ((inside[0] as u8) as f64, (unsafe_[0] as u8) as f64)
-    };
-    let j3 = if ns > 2 {
-        sharp as f64 / (ns - 2) as f64
-    } else {
-        0.0
-    };
-    let j_res = (j1 + j2 + j3) / 3.0;
-    let straight = super::bspline::dist(samples[0], samples[ns - 1]);
-    let j4 = if length > 0.0 {
-        ((length - straight) / length).max(0.0)
-    } else {
-        0.0
-    };
-    let j5 = turning / (turning + std::f64::consts::PI);
-    let wsum = p.w_length + p.w_turn;
-    let j_cost = if wsum > 0.0 {
-        (p.w_length * j4 + p.w_turn * j5) / wsum
-    } else {
-        0.0
-    };
-    let feasible = j_res == 0.0;
-    CostTerms {
-        j1,
-        j2,
-        j3,
-        j_res,
-        j4,
-        j5,
-        j_cost,
-        fitness: if feasible { j_cost } else { 1.0 + j_res },
-        feasible,
-        length_m: length,
-        min_agl_m: min_agl,
-        worst_xy_m: worst,
-        min_clearance_m: min_clear,
-        min_clearance_xy_m: min_clear_xy,
-        min_radius_m: if kappa_hi > 0.0 {
-            1.0 / kappa_hi
-        } else {
-            f64::INFINITY
-        },
-        min_radius_xy_m: kappa_xy,
-        steepest_deg: steep_hi.atan().to_degrees(),
-        steepest_xy_m: steep_xy,
-        max_alt_m: max_alt,
-        min_alt_m: min_alt,
+        Some(GroundPass {
+            inside,
+            unsafe_,
+            min_agl,
+            worst,
+            min_clear,
+            min_clear_xy,
+            max_alt,
+            min_alt,
+        })
     }
 }
 
@@ -399,5 +513,65 @@ mod tests {
         assert!((c.j1 - 97.5 / 200.0).abs() < 1e-9, "{}", c.j1);
         let s = line([100., 500., 1100.], [200., 500., 1100.], 10);
         assert_eq!(evaluate(&ridge(), &s, &params()).j1, 1.0);
+    }
+
+    proptest::proptest! {
+        /// The swarm's shortcut turns a curve down only when its fitness is not below
+        /// the bound, and otherwise gives `evaluate`'s terms to the bit: curves over
+        /// the ridge, into it, off the DEM and above the ceiling, with repeated samples
+        /// (chords of no length), tight corners and steep climbs.
+        #[test]
+        fn evaluate_below_is_evaluate_or_no_better(
+            pts in proptest::collection::vec(
+                (-100.0f64..1100.0, -100.0f64..1100.0, 0.0f64..1200.0, 0usize..3),
+                2..24,
+            ),
+            margin in proptest::prop_oneof![proptest::strategy::Just(0.0), 5.0f64..40.0],
+            climb in proptest::option::of(3.0f64..30.0),
+            bound in 0.0f64..1.5,
+            near in proptest::option::of(-0.02f64..0.02),
+        ) {
+            let mut samples = Vec::new();
+            for (x, y, z, repeat) in pts {
+                for _ in 0..=repeat {
+                    samples.push([x, y, z]);
+                }
+            }
+            let p = CostParams {
+                lateral_margin_m: margin,
+                max_climb_deg: climb,
+                max_descent_deg: climb,
+                ..params()
+            };
+            let full = evaluate(&ridge(), &samples, &p);
+            // Bounds near the curve's own fitness too, where a wrong shortcut shows.
+            let bound = near.map_or(bound, |d| full.fitness + d);
+            match evaluate_below(&ridge(), &samples, &p, bound) {
+                None => proptest::prop_assert!(full.fitness >= bound, "{full:?} < {bound}"),
+                Some(c) => proptest::prop_assert_eq!(c, full),
+            }
+        }
+
+        /// Feasible curves too (the case the shortcut is for): a gentle climb over the
+        /// ridge, bounded just above and just below its own fitness.
+        #[test]
+        fn evaluate_below_at_a_feasible_curves_own_fitness(
+            y0 in 100.0f64..900.0,
+            y1 in 100.0f64..900.0,
+            z in 660.0f64..900.0,
+            n in 3usize..60,
+            above in proptest::bool::ANY,
+        ) {
+            let s = line([50.0, y0, z], [950.0, y1, z], n);
+            let full = evaluate(&ridge(), &s, &params());
+            proptest::prop_assert!(full.feasible);
+            let bound = if above { full.fitness + 1e-12 } else { full.fitness };
+            let got = evaluate_below(&ridge(), &s, &params(), bound);
+            if above {
+                proptest::prop_assert_eq!(got, Some(full));
+            } else {
+                proptest::prop_assert_eq!(got, None);
+            }
+        }
     }
 }

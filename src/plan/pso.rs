@@ -14,7 +14,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::bspline::BSpline;
-use super::cost::{CostParams, CostTerms, evaluate};
+use super::cost::{CostParams, CostTerms, evaluate, evaluate_below};
 use crate::terrain::ElevationGrid;
 
 /// PSO settings (paper §4.2 defaults: 10 particles, 30 generations, q = 0.1,
@@ -101,6 +101,13 @@ impl CurveProblem<'_> {
         evaluate(self.grid, &c.sample(self.sample_step_m), &self.cost)
     }
 
+    /// [`CurveProblem::score`] when its fitness is below `bound`, else `None` (see
+    /// [`evaluate_below`]).
+    pub fn score_below(&self, x: &[f64], bound: f64) -> Option<CostTerms> {
+        let c = self.curve(x);
+        evaluate_below(self.grid, &c.sample(self.sample_step_m), &self.cost, bound)
+    }
+
     fn clamp(&self, x: &mut [f64]) {
         for (i, v) in x.iter_mut().enumerate() {
             let a = i % 3;
@@ -176,8 +183,9 @@ pub fn optimize_with_progress(
                 }
             }
             problem.clamp(&mut pos[i]);
-            let c = problem.score(&pos[i]);
-            if c.fitness < pcost[i].fitness {
+            if let Some(c) = problem.score_below(&pos[i], pcost[i].fitness)
+                && c.fitness < pcost[i].fitness
+            {
                 pcost[i] = c;
                 pbest[i] = pos[i].clone();
             }
