@@ -15,6 +15,7 @@ use std::collections::{BinaryHeap, HashMap, HashSet};
 
 use super::free::FreeMask;
 use super::thinning::{neighbour_count, neighbours, transitions};
+use rayon::prelude::*;
 
 /// What a graph node is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -758,26 +759,34 @@ pub fn yen(
     let mut b: Vec<(f64, Vec<usize>)> = Vec::new();
     while a.len() < k {
         let last = a.last().expect("non-empty").1.clone();
-        for i in 0..last.len() - 1 {
-            let spur = last[i];
-            let root = &last[..=i];
-            let mut ban_edge = HashSet::new();
-            for (_, p) in &a {
-                if p.len() > i && &p[..=i] == root {
-                    ban_edge.insert((p[i], p[i + 1]));
-                    ban_edge.insert((p[i + 1], p[i]));
+        // The spurs of one path are independent searches: run them in parallel and
+        // take their paths in spur order, as a sequential loop would.
+        let spurs: Vec<Option<Vec<usize>>> = (0..last.len() - 1)
+            .into_par_iter()
+            .map(|i| {
+                let spur = last[i];
+                let root = &last[..=i];
+                let mut ban_edge = HashSet::new();
+                for (_, p) in &a {
+                    if p.len() > i && &p[..=i] == root {
+                        ban_edge.insert((p[i], p[i + 1]));
+                        ban_edge.insert((p[i + 1], p[i]));
+                    }
                 }
-            }
-            let mut ban_node = banned.to_vec();
-            for &r in &root[..i] {
-                ban_node[r] = true;
-            }
-            if let Some((_, sp)) = dijkstra(adj, spur, t, &ban_node, &ban_edge) {
-                let mut p = root[..i].to_vec();
-                p.extend(sp);
-                if !a.iter().any(|x| x.1 == p) && !b.iter().any(|x| x.1 == p) {
-                    b.push((path_cost(adj, &p), p));
+                let mut ban_node = banned.to_vec();
+                for &r in &root[..i] {
+                    ban_node[r] = true;
                 }
+                dijkstra(adj, spur, t, &ban_node, &ban_edge).map(|(_, sp)| {
+                    let mut p = root[..i].to_vec();
+                    p.extend(sp);
+                    p
+                })
+            })
+            .collect();
+        for p in spurs.into_iter().flatten() {
+            if !a.iter().any(|x| x.1 == p) && !b.iter().any(|x| x.1 == p) {
+                b.push((path_cost(adj, &p), p));
             }
         }
         if b.is_empty() {
