@@ -12,6 +12,7 @@
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::bspline::BSpline;
 use super::cost::{CostParams, CostTerms, evaluate, evaluate_below};
@@ -151,7 +152,7 @@ pub fn optimize_with_progress(
     }
     let dim = pos[0].len();
     let mut vel = vec![vec![0.0; dim]; pos.len()];
-    let mut pcost: Vec<CostTerms> = pos.iter().map(|p| problem.score(p)).collect();
+    let mut pcost: Vec<CostTerms> = pos.par_iter().map(|p| problem.score(p)).collect();
     let mut pbest = pos.clone();
     let mut g = argmin(&pcost);
     let mut gbest = pbest[g].clone();
@@ -166,6 +167,10 @@ pub fn optimize_with_progress(
             }
             break;
         }
+        // Every particle moves first, drawing from the generator in particle order;
+        // then all are scored at once. A particle's move reads only its own best and
+        // the global best of the last generation, so this is the sequential swarm's
+        // result, and the scores (nearly all of the time) share the cores.
         for i in 0..pos.len() {
             if rng.random::<f64>() < params.q {
                 for d in 0..dim {
@@ -183,7 +188,14 @@ pub fn optimize_with_progress(
                 }
             }
             problem.clamp(&mut pos[i]);
-            if let Some(c) = problem.score_below(&pos[i], pcost[i].fitness)
+        }
+        let scores: Vec<Option<CostTerms>> = pos
+            .par_iter()
+            .zip(&pcost)
+            .map(|(p, best)| problem.score_below(p, best.fitness))
+            .collect();
+        for (i, c) in scores.into_iter().enumerate() {
+            if let Some(c) = c
                 && c.fitness < pcost[i].fitness
             {
                 pcost[i] = c;
