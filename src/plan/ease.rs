@@ -13,6 +13,7 @@
 
 use super::cost::CostTerms;
 use super::pso::CurveProblem;
+use rayon::prelude::*;
 
 /// Rounds of easing before giving up: each eases one corner.
 pub const EASE_ROUNDS: usize = 8;
@@ -41,9 +42,13 @@ pub fn ease_sharp_corners(
             cost.steepest_xy_m
         };
         let m = nearest_movable(&x, at);
-        let best = variants(problem, &x, m)
-            .into_iter()
+        // Scored in parallel, then chosen in order as before.
+        let scored: Vec<(CostTerms, Vec<f64>)> = variants(problem, &x, m)
+            .into_par_iter()
             .map(|v| (problem.score(&v), v))
+            .collect();
+        let best = scored
+            .into_iter()
             .filter(|(c, _)| c.j1 == 0.0 && c.j2 == 0.0 && c.j3 < cost.j3)
             .min_by(|a, b| {
                 (a.0.j3, a.0.j_cost)
