@@ -98,7 +98,8 @@ pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> C
 /// when it is fitter than the particle's best, and once that best is feasible (fitness
 /// = J_cost < 1; an infeasible curve's is 1 + J_res > 1, Deb's rule) a new position
 /// that turns too sharply, costs J_cost >= bound on its shape alone, or comes too near
-/// the ground at any sample can only lose. The shape costs a fraction of the ground
+/// the ground at any sample can only lose; against an infeasible best, so can one whose
+/// turns and slopes alone fail by as much. The shape costs a fraction of the ground
 /// under it, so such positions are turned down before or part-way through the ground.
 pub fn evaluate_below(
     grid: &ElevationGrid,
@@ -109,6 +110,11 @@ pub fn evaluate_below(
     let shape = Shape::of(samples, p);
     let stop_early = bound <= 1.0;
     if stop_early && (shape.sharp > 0 || shape.j_cost >= bound) {
+        return None;
+    }
+    // Against an infeasible best: J_res = (J1 + J2 + J3) / 3 is at least J3 / 3 (in
+    // floating point too: adding what is not negative never lowers a sum).
+    if !stop_early && 1.0 + shape.j3 / 3.0 >= bound {
         return None;
     }
     let ground = GroundPass::along(grid, samples, p, stop_early.then_some(&shape.chord_m[..]))?;
