@@ -4,6 +4,8 @@
 //! leaves the old set (or nothing) and no temporary files.
 
 use std::io::Write;
+
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
 use super::PlannedMission;
@@ -143,9 +145,14 @@ pub fn write_mission_files(
                 .set_permissions(std::fs::Permissions::from_mode(0o644))
                 .map_err(io(&path))?;
         }
-        tmp.as_file().sync_all().map_err(io(&path))?;
         staged.push((tmp, path));
     }
+    // On the disk before any is renamed; all at once, so that a journaling file system
+    // commits them together instead of once per file (ext4 here: the first of seven
+    // took 12 ms under load, the other six about 1 ms each).
+    staged
+        .par_iter()
+        .try_for_each(|(tmp, path)| tmp.as_file().sync_all().map_err(io(path)))?;
     for (tmp, path) in staged {
         tmp.persist(&path).map_err(|e| WriteError::Io {
             path: path.display().to_string(),

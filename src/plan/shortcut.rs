@@ -485,6 +485,44 @@ mod tests {
     use crate::plan::bspline::BSpline;
     use crate::plan::cost::menger_curvature;
 
+    proptest::proptest! {
+        /// A remembered leg is answered as `in_sight` answers it, however the legs are
+        /// asked again: the same ends at other heights, reversed, repeated.
+        #[test]
+        fn sight_remembers_what_in_sight_says(
+            legs in proptest::collection::vec(
+                (0.0f64..1000.0, 0.0f64..1000.0, 0.0f64..1000.0, 0.0f64..1000.0, 350.0f64..700.0, 350.0f64..700.0),
+                1..12,
+            ),
+            asks in proptest::collection::vec((0usize..12, proptest::bool::ANY, -200.0f64..200.0), 1..60),
+        ) {
+            // A wall 500 m high across x in [400, 600], 10 m cells.
+            let n = 100;
+            let mut z = vec![0.0f32; n * n];
+            for r in 0..n {
+                for c in 40..60 {
+                    z[r * n + c] = 500.0;
+                }
+            }
+            let g = ElevationGrid::new(0.0, 1000.0, 10.0, n, n, z);
+            let l = SightLimits {
+                clearance_m: 50.0,
+                margin_m: 20.0,
+                ceiling_amsl_m: 800.0,
+                floor_amsl_m: 0.0,
+                step_m: 5.0,
+            };
+            let sight = Sight::new(&g, l);
+            for (k, reversed, dz) in asks {
+                let (x0, y0, x1, y1, z0, z1) = legs[k % legs.len()];
+                // The same horizontal leg at another height is another leg.
+                let (a, b) = ([x0, y0, z0 + dz], [x1, y1, z1]);
+                let (a, b) = if reversed { (b, a) } else { (a, b) };
+                proptest::prop_assert_eq!(sight.sees(a, b), in_sight(&g, a, b, &l));
+            }
+        }
+    }
+
     #[test]
     fn a_right_angle_becomes_an_arc_of_the_radius() {
         // An L: 0,0 -> 2000,0 -> 2000,2000 at 500 m; fillet radius 300 m. The arc's
