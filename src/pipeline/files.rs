@@ -4,9 +4,9 @@
 //! leaves the old set (or nothing) and no temporary files.
 
 use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
-use std::path::{Path, PathBuf};
 
 use super::PlannedMission;
 use crate::formats::{self, Format};

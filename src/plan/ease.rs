@@ -11,9 +11,10 @@
 //! terrain and leaves the fewest sharp samples is kept, and the next sharpest sample
 //! is eased, a bounded number of rounds. Pure: only the cost is evaluated.
 
+use rayon::prelude::*;
+
 use super::cost::CostTerms;
 use super::pso::CurveProblem;
-use rayon::prelude::*;
 
 /// Rounds of easing before giving up: each eases one corner.
 pub const EASE_ROUNDS: usize = 8;

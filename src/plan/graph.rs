@@ -13,9 +13,10 @@
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap, HashSet};
 
+use rayon::prelude::*;
+
 use super::free::FreeMask;
 use super::thinning::{neighbour_count, neighbours, transitions};
-use rayon::prelude::*;
 
 /// What a graph node is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
