@@ -275,6 +275,13 @@ impl MissionError {
     }
 }
 
+/// How far from the start, in turn radii, a fixed wing's curve is not held to the turn
+/// radius ([`PlanRequest::departure_turn_free_m`]). The turn onto the route after a
+/// direction point a few hundred metres out lies within about one radius of it, and
+/// the climb-out's helix is a circle of a radius tangent to the take-off line: three
+/// radii hold the one and leave the climb-out room for the other.
+pub const DEPARTURE_TURN_FREE_RADII: f64 = 3.0;
+
 /// The planner's request for a mission: points in local metres, the aircraft's turn
 /// radius, and a corridor one DEM cell wider than the check's, because the legs that
 /// replace the curve run up to a cell off it and must still find the corridor clear.
@@ -315,6 +322,11 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
     // 1.13 of OMPL's length instead of 1.07.)
     if r.aircraft.kind == VehicleKind::Multirotor {
         req.turn_check_factor = 0.0;
+    }
+    // A fixed wing's climb-out flies the curve's departure (a lead and a helix of its
+    // own onto one of the route's first waypoints), checked whole with the mission.
+    if r.aircraft.kind == VehicleKind::FixedWing {
+        req.departure_turn_free_m = DEPARTURE_TURN_FREE_RADII * r.aircraft.turn_radius_m;
     }
     // The curve keeps the aircraft's slope limits, as the waypoint step does; in the
     // terrain frame neither limits the AMSL slope (the aircraft climbs with the ground).

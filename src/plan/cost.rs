@@ -12,8 +12,9 @@
 //!   where the ground is the highest across the paper's lateral "unsafe range" either
 //!   side of the track (`lateral_margin_m`; the mission check uses the same corridor).
 //! - `j3`: share of the ps − 2 interior samples whose discrete (Menger) curvature exceeds
-//!   1 / R_min, or whose chord to the next sample climbs or descends more steeply than
-//!   the aircraft can (the waypoint step would have to raise the curve there).
+//!   1 / R_min (outside `turn_free_within_m` of S), or whose chord to the next sample
+//!   climbs or descends more steeply than the aircraft can (the waypoint step would have
+//!   to raise the curve there).
 //! - `j_res = (j1 + j2 + j3) / 3`; feasible iff `j_res == 0`.
 //! - `j4 = (L − L0) / L` with L0 = |S G|, the straight line: the curve need not pass
 //!   through D (a B-spline only passes through its end points), so |S D| + |D G| is not a
@@ -41,6 +42,10 @@ pub struct CostParams {
     /// Steepest climb and descent along the curve, degrees (`None`: no limit).
     pub max_climb_deg: Option<f64>,
     pub max_descent_deg: Option<f64>,
+    /// Samples closer than this, horizontally, to the curve's first (S) are not held to
+    /// the turn radius (0: every sample is): a fixed wing does not fly its curve's
+    /// departure, its climb-out does (see `PlanRequest::departure_turn_free_m`).
+    pub turn_free_within_m: f64,
 }
 
 /// The cost terms of one curve (also the `cost` of a `.route.json`).
@@ -179,8 +184,15 @@ impl Shape {
         let mut kappa_xy = None;
         let mut steep_hi = 0.0f64;
         let mut steep_xy = None;
+        let s0 = samples.first().copied().unwrap_or_default();
         for j in 1..ns.saturating_sub(1) {
-            let k = menger_curvature(samples[j - 1], samples[j], samples[j + 1]);
+            let departure =
+                (samples[j][0] - s0[0]).hypot(samples[j][1] - s0[1]) < p.turn_free_within_m;
+            let k = if departure {
+                0.0
+            } else {
+                menger_curvature(samples[j - 1], samples[j], samples[j + 1])
+            };
             if k > kappa_hi {
                 kappa_hi = k;
                 kappa_xy = Some([samples[j][0], samples[j][1]]);
@@ -416,6 +428,7 @@ mod tests {
             w_turn: 0.2,
             max_climb_deg: None,
             max_descent_deg: None,
+            turn_free_within_m: 0.0,
         }
     }
 
@@ -519,6 +532,43 @@ mod tests {
         assert!((c.j1 - 97.5 / 200.0).abs() < 1e-9, "{}", c.j1);
         let s = line([100., 500., 1100.], [200., 500., 1100.], 10);
         assert_eq!(evaluate(&ridge(), &s, &params()).j1, 1.0);
+    }
+
+    #[test]
+    fn a_departure_turn_is_free_only_within_its_radius() {
+        // East from S (100, 500) for 200 m, a right-angle corner north at (300, 500),
+        // on 300 m, and a second corner east at (300, 800), 360 m from S: at 700 m,
+        // clear of the ridge (x 400-600, 600 m high) by more than the 50 m clearance.
+        let mut s = line([100., 500., 700.], [300., 500., 700.], 40);
+        s.extend(
+            line([300., 500., 700.], [300., 800., 700.], 60)
+                .into_iter()
+                .skip(1),
+        );
+        s.extend(
+            line([300., 800., 700.], [360., 800., 700.], 12)
+                .into_iter()
+                .skip(1),
+        );
+        let held = evaluate(&ridge(), &s, &params());
+        // Each corner's one sample turns at 5 m / sqrt(2) of radius, far below 100 m.
+        assert_eq!(held.j3, 2.0 / (s.len() - 2) as f64);
+        let free_first = CostParams {
+            turn_free_within_m: 250.0,
+            ..params()
+        };
+        let c = evaluate(&ridge(), &s, &free_first);
+        assert_eq!(c.j3, 1.0 / (s.len() - 2) as f64);
+        // What is still held is the corner outside the radius, and it is the one named.
+        assert_eq!(c.min_radius_xy_m, [300.0, 800.0]);
+        let free_both = CostParams {
+            turn_free_within_m: 400.0,
+            ..params()
+        };
+        let c = evaluate(&ridge(), &s, &free_both);
+        assert_eq!(c.j3, 0.0);
+        assert!(c.feasible);
+        assert_eq!(c.min_radius_m, f64::INFINITY);
     }
 
     proptest::proptest! {

@@ -128,6 +128,7 @@ mod tests {
                 w_turn: 0.2,
                 max_climb_deg: None,
                 max_descent_deg: None,
+                turn_free_within_m: 0.0,
             },
             sample_step_m: 5.0,
             lo: [0.0, 0.0, 300.0],

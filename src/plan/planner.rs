@@ -98,6 +98,14 @@ pub struct PlanRequest {
     /// candidates' (`climb_pick`). `None` (a multirotor, which climbs vertically, or
     /// the terrain frame): no such swarm.
     pub climb_from_ground: Option<super::climb::GroundClimb>,
+    /// Within this horizontal distance of the start the curve is not held to the turn
+    /// radius (0: it is everywhere). A fixed wing never flies its curve's departure:
+    /// the mission step's climb-out takes off along the initial heading and reaches one
+    /// of the route's first waypoints in a straight lead or a helix of its own, and the
+    /// mission check judges that. Held to the radius there, a start in a valley too
+    /// narrow to turn round in at the slice refuses every curve (held-out 2028
+    /// rainier-03: each candidate turned at 313-377 m beside the start, against 440 m).
+    pub departure_turn_free_m: f64,
     /// Skeleton cell size; `None` = the DEM's own cells (see [`super::free`]).
     pub cell_m: Option<f64>,
     /// B-spline order K; `None` = [`DEFAULT_ORDER`] (cubic).
@@ -146,6 +154,7 @@ impl PlanRequest {
             lateral_margin_m: 0.0,
             turn_check_factor: TURN_RADIUS_CHECK_FACTOR,
             climb_from_ground: None,
+            departure_turn_free_m: 0.0,
             max_climb_deg: None,
             max_descent_deg: None,
             cell_m: None,
@@ -999,6 +1008,7 @@ fn cost_params(req: &PlanRequest) -> CostParams {
         w_turn: req.weights.1,
         max_climb_deg: req.max_climb_deg,
         max_descent_deg: req.max_descent_deg,
+        turn_free_within_m: req.departure_turn_free_m,
     }
 }
 
@@ -1163,8 +1173,17 @@ fn plan_slices(
                 "feasible".to_string()
             } else {
                 format!(
-                    "infeasible (j1 {:.3}, j2 {:.3}, j3 {:.3})",
-                    c.cost.j1, c.cost.j2, c.cost.j3
+                    "infeasible (j1 {:.3}, j2 {:.3}, j3 {:.3}; tightest turn {:.0} m at local \
+                     {:.0}, {:.0}; steepest {:.1}° at {:.0}, {:.0})",
+                    c.cost.j1,
+                    c.cost.j2,
+                    c.cost.j3,
+                    c.cost.min_radius_m,
+                    c.cost.min_radius_xy_m[0],
+                    c.cost.min_radius_xy_m[1],
+                    c.cost.steepest_deg,
+                    c.cost.steepest_xy_m[0],
+                    c.cost.steepest_xy_m[1]
                 )
             }
         );
