@@ -275,11 +275,13 @@ impl MissionError {
     }
 }
 
-/// How far from the start, in turn radii, a fixed wing's curve is not held to the turn
-/// radius ([`PlanRequest::departure_turn_free_m`]). The turn onto the route after a
-/// direction point a few hundred metres out lies within about one radius of it, and
-/// the climb-out's helix is a circle of a radius tangent to the take-off line: three
-/// radii hold the one and leave the climb-out room for the other.
+/// How far from the start, in turn radii, a fixed wing's curve for a mission is not
+/// held to the turn radius ([`PlanRequest::departure_turn_free_m`]; `plan_mission`
+/// only: a route on its own, `plan_route_on`, has no climb-out and is held to it all
+/// along). The turn onto the route after a direction point a few hundred metres out
+/// lies within about one radius of it, and the climb-out's helix is a circle of a
+/// radius tangent to the take-off line: three radii hold the one and leave the
+/// climb-out room for the other.
 pub const DEPARTURE_TURN_FREE_RADII: f64 = 3.0;
 
 /// The planner's request for a mission: points in local metres, the aircraft's turn
@@ -323,11 +325,6 @@ pub fn planner_request(t: &Terrain, r: &MissionRequest) -> Result<PlanRequest, M
     if r.aircraft.kind == VehicleKind::Multirotor {
         req.turn_check_factor = 0.0;
     }
-    // A fixed wing's climb-out flies the curve's departure (a lead and a helix of its
-    // own onto one of the route's first waypoints), checked whole with the mission.
-    if r.aircraft.kind == VehicleKind::FixedWing {
-        req.departure_turn_free_m = DEPARTURE_TURN_FREE_RADII * r.aircraft.turn_radius_m;
-    }
     // The curve keeps the aircraft's slope limits, as the waypoint step does; in the
     // terrain frame neither limits the AMSL slope (the aircraft climbs with the ground).
     if r.frame != AltFrame::Terrain {
@@ -355,7 +352,32 @@ pub fn plan_route_on(
     r: &MissionRequest,
     progress: Progress,
 ) -> Result<(RouteLocal, Route), MissionError> {
-    let req = planner_request(t, r)?;
+    plan_route_for(t, r, planner_request(t, r)?, progress)
+}
+
+/// [`plan_route_on`] for a mission: a fixed wing's climb-out flies the curve's
+/// departure (NAV_TAKEOFF along the heading, then a lead and a helix of its own onto
+/// one of the route's first waypoints, checked whole with the mission), so the curve
+/// is not held to the turn radius near the start.
+fn plan_mission_route(
+    t: &Terrain,
+    r: &MissionRequest,
+    progress: Progress,
+) -> Result<(RouteLocal, Route), MissionError> {
+    let mut req = planner_request(t, r)?;
+    if r.aircraft.kind == VehicleKind::FixedWing {
+        req.departure_turn_free_m = DEPARTURE_TURN_FREE_RADII * r.aircraft.turn_radius_m;
+    }
+    plan_route_for(t, r, req, progress)
+}
+
+/// The planner on `req` (made from `r`), its errors placed on the map.
+fn plan_route_for(
+    t: &Terrain,
+    r: &MissionRequest,
+    req: PlanRequest,
+    progress: Progress,
+) -> Result<(RouteLocal, Route), MissionError> {
     // No-fly zones are terrain to the planner: its own copy of the grid is raised
     // above the ceiling there (see the fence module).
     let raised = if r.no_fly.is_empty() {
@@ -1050,7 +1072,7 @@ pub fn plan_mission(
     r: &MissionRequest,
     progress: Progress,
 ) -> Result<PlannedMission, MissionError> {
-    let (route_local, route) = plan_route_on(t, r, progress)?;
+    let (route_local, route) = plan_mission_route(t, r, progress)?;
     let s = &route_local.times;
     tracing::info!(
         "planner: slice {:.0} m AMSL, {} candidates, J_cost {:.4}; free {:.3} s, thinning \
