@@ -42,6 +42,7 @@ pub mod formats;
 pub mod gallop;
 pub mod io_util;
 pub mod link;
+mod memo;
 pub mod mission;
 pub mod pipeline;
 pub mod plan;

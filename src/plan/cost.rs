@@ -95,7 +95,7 @@ pub struct CostTerms {
 pub fn evaluate(grid: &ElevationGrid, samples: &[[f64; 3]], p: &CostParams) -> CostTerms {
     let shape = Shape::of(samples, p);
     let ground = GroundPass::along(grid, samples, p, None).expect("no early stop asked");
-    shape.cost(ground, samples.len())
+    shape.cost(ground)
 }
 
 /// [`evaluate`]'s terms when its fitness is below `bound`, else `None`; what it
@@ -123,7 +123,7 @@ pub fn evaluate_below(
         return None;
     }
     let ground = GroundPass::along(grid, samples, p, stop_early.then_some(&shape.chord_m[..]))?;
-    Some(shape.cost(ground, samples.len()))
+    Some(shape.cost(ground))
 }
 
 /// What the samples' geometry alone gives: length, turning, curvature and slopes.
@@ -186,8 +186,10 @@ impl Shape {
         let mut steep_xy = None;
         let s0 = samples.first().copied().unwrap_or_default();
         for j in 1..ns.saturating_sub(1) {
-            let departure =
-                (samples[j][0] - s0[0]).hypot(samples[j][1] - s0[1]) < p.turn_free_within_m;
+            // Only where there is a departure to leave free: every swarm position is
+            // scored here, and most curves have none.
+            let departure = p.turn_free_within_m > 0.0
+                && (samples[j][0] - s0[0]).hypot(samples[j][1] - s0[1]) < p.turn_free_within_m;
             let k = if departure {
                 0.0
             } else {
@@ -242,7 +244,7 @@ impl Shape {
     }
 
     /// All the terms, from the shape and the ground under it.
-    fn cost(self, g: GroundPass, ns: usize) -> CostTerms {
+    fn cost(self, g: GroundPass) -> CostTerms {
         let mut l_inside = 0.0;
         let mut l_unsafe = 0.0;
         for (j, &len) in self.chord_m.iter().enumerate() {
@@ -258,7 +260,6 @@ impl Shape {
         let j3 = self.j3;
         let j_res = (j1 + j2 + j3) / 3.0;
         let feasible = j_res == 0.0;
-        debug_assert_eq!(g.inside.len(), ns);
         CostTerms {
             j1,
             j2,

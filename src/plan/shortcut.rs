@@ -16,6 +16,7 @@
 //!    control points give a straight cubic piece, and each piece stays inside the
 //!    convex hull of its four control points, so the curve stays near the safe polyline.
 
+use crate::memo::Memo;
 use crate::terrain::{ElevationGrid, Ground};
 
 /// What a leg must keep to be in line of sight.
@@ -37,37 +38,26 @@ pub struct SightLimits {
 /// to a third of the legs asked are distinct. The answer is [`in_sight`]'s, so a
 /// remembered leg comes to the same polyline.
 pub struct Sight<'g> {
-    pub grid: &'g ElevationGrid,
-    pub limits: SightLimits,
-    legs: std::sync::Mutex<LegMemo>,
+    grid: &'g ElevationGrid,
+    limits: SightLimits,
+    /// A leg's end points (their bits) -> in sight.
+    legs: Memo<[u64; 6], bool>,
 }
-
-/// A leg's end points (their bits) -> in sight. Hashed with foldhash: the keys are our
-/// own numbers, which need no defence against crafted collisions.
-type LegMemo = std::collections::HashMap<[u64; 6], bool, foldhash::fast::RandomState>;
 
 impl<'g> Sight<'g> {
     pub fn new(grid: &'g ElevationGrid, limits: SightLimits) -> Self {
         Sight {
             grid,
             limits,
-            legs: Default::default(),
+            legs: Memo::default(),
         }
     }
 
-    /// [`in_sight`] of a -> b, asked of the grid once per leg. The lock is not held
-    /// while the leg is probed, so two threads may probe one leg at once; both get
-    /// the same answer.
+    /// [`in_sight`] of a -> b, asked of the grid once per leg.
     pub fn sees(&self, a: [f64; 3], b: [f64; 3]) -> bool {
         let key = [a[0], a[1], a[2], b[0], b[1], b[2]].map(f64::to_bits);
-        if let Some(seen) = self.legs.lock().ok().and_then(|m| m.get(&key).copied()) {
-            return seen;
-        }
-        let seen = in_sight(self.grid, a, b, &self.limits);
-        if let Ok(mut m) = self.legs.lock() {
-            m.insert(key, seen);
-        }
-        seen
+        self.legs
+            .remembered(key, || in_sight(self.grid, a, b, &self.limits))
     }
 }
 
@@ -485,6 +475,22 @@ mod tests {
     use crate::plan::bspline::BSpline;
     use crate::plan::cost::menger_curvature;
 
+    /// 100 x 100 cells of 10 m, flat at 0 with a wall 500 m high across x in
+    /// [400, 600] where y < `north_end_m`.
+    fn wall(north_end_m: f64) -> ElevationGrid {
+        let n = 100;
+        let mut z = vec![0.0f32; n * n];
+        for r in 0..n {
+            let y = 1000.0 - (r as f64 + 0.5) * 10.0;
+            for c in 40..60 {
+                if y < north_end_m {
+                    z[r * n + c] = 500.0;
+                }
+            }
+        }
+        ElevationGrid::new(0.0, 1000.0, 10.0, n, n, z)
+    }
+
     proptest::proptest! {
         /// A remembered leg is answered as `in_sight` answers it, however the legs are
         /// asked again: the same ends at other heights, reversed, repeated.
@@ -496,15 +502,8 @@ mod tests {
             ),
             asks in proptest::collection::vec((0usize..12, proptest::bool::ANY, -200.0f64..200.0), 1..60),
         ) {
-            // A wall 500 m high across x in [400, 600], 10 m cells.
-            let n = 100;
-            let mut z = vec![0.0f32; n * n];
-            for r in 0..n {
-                for c in 40..60 {
-                    z[r * n + c] = 500.0;
-                }
-            }
-            let g = ElevationGrid::new(0.0, 1000.0, 10.0, n, n, z);
+            // A wall 500 m high across x in [400, 600], the whole way north.
+            let g = wall(1000.0);
             let l = SightLimits {
                 clearance_m: 50.0,
                 margin_m: 20.0,
@@ -636,18 +635,7 @@ mod tests {
 
     #[test]
     fn pulling_keeps_the_corner_around_a_wall() {
-        // 100 x 100 cells of 10 m, flat at 0 with a wall x in [400, 600], y < 700.
-        let n = 100;
-        let mut z = vec![0.0f32; n * n];
-        for r in 0..n {
-            let y = 1000.0 - (r as f64 + 0.5) * 10.0;
-            for c in 40..60 {
-                if y < 700.0 {
-                    z[r * n + c] = 500.0;
-                }
-            }
-        }
-        let g = ElevationGrid::new(0.0, 1000.0, 10.0, n, n, z);
+        let g = wall(700.0);
         let l = SightLimits {
             clearance_m: 50.0,
             margin_m: 0.0,

@@ -11,6 +11,7 @@
 use super::TerrainError;
 use super::frame::{LocalFrame, Wgs84Transform};
 use super::grid::{ElevationGrid, NoHeight, Raster};
+use crate::memo::Memo;
 
 /// Terrain heights at local metres (x east, y north): what the check, the waypoint
 /// step and the mission builder ask of the ground.
@@ -161,36 +162,16 @@ impl Ground for ElevationGrid {
 /// check through this one comes to the same verdict.
 pub struct MemoGround<'a> {
     inner: &'a dyn Ground,
-    polygons: std::sync::Mutex<PolygonMemo>,
+    /// Polygon corners (their bits) -> the highest ground over them.
+    polygons: Memo<Vec<u64>, Result<f64, NoHeight>>,
 }
-
-/// Polygon corners (their bits) -> the highest ground over them. Hashed with
-/// foldhash: the check looks up hundreds of thousands of polygons a plan, and the
-/// keys are our own numbers, which need no defence against crafted collisions.
-type PolygonMemo =
-    std::collections::HashMap<Vec<u64>, Result<f64, NoHeight>, foldhash::fast::RandomState>;
 
 impl<'a> MemoGround<'a> {
     pub fn new(inner: &'a dyn Ground) -> Self {
         MemoGround {
             inner,
-            polygons: Default::default(),
+            polygons: Memo::default(),
         }
-    }
-
-    fn remembered(
-        &self,
-        key: Vec<u64>,
-        read: impl FnOnce() -> Result<f64, NoHeight>,
-    ) -> Result<f64, NoHeight> {
-        if let Some(r) = self.polygons.lock().ok().and_then(|m| m.get(&key).copied()) {
-            return r;
-        }
-        let r = read();
-        if let Ok(mut m) = self.polygons.lock() {
-            m.insert(key, r);
-        }
-        r
     }
 }
 
@@ -210,7 +191,8 @@ impl Ground for MemoGround<'_> {
     fn highest_in_m(&self, poly_m: &[[f64; 2]]) -> Result<f64, NoHeight> {
         // Keyed by the exact bits: the same positions computed the same way.
         let key = poly_m.iter().flat_map(|p| [p[0].to_bits(), p[1].to_bits()]);
-        self.remembered(key.collect(), || self.inner.highest_in_m(poly_m))
+        self.polygons
+            .remembered(key.collect(), || self.inner.highest_in_m(poly_m))
     }
     // `highest_beside_m` and `corridor_max_m` are the trait's own, through the two
     // above: the rectangle beside a probe is remembered as any polygon is.
